@@ -11,7 +11,7 @@ followed by a horizontal ``offset`` (all in world coordinates, +Z up):
 
     R_new      = R_z(θ) @ R_old                                   (global_orient)
     pelvis_new = R_z(θ) @ (pelvis_old - pivot) + pivot + offset,   pelvis = rest_joints[0] + transl
-    pelvis_new.z += terrain_height(pelvis_new.xy)                  (per frame: the root follows the ground)
+    pelvis_new.z += terrain height under the stance foot          (per frame: see terrain_lift)
 
 so every joint moves rigidly with the pelvis (``body_pose`` is local and unchanged). For Anny the rest
 pelvis is the origin and ``transl`` is the pelvis. See ``docs/scenes.md``.
@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from hcm.body import MID_PHENOTYPE, get_body_model, sample_phenotype
+from hcm.conventions import FOOT_JOINTS
 from hcm.body.phenotype import check_phenotype
 from hcm.errors import HCMInputError
 from hcm.geometry import axis_angle_to_matrix, matrix_to_axis_angle
@@ -228,12 +229,32 @@ class PlacementError(HCMInputError):
 
 
 # --------------------------------------------------------------------------------------------- geometry
+#: Metres of foot height over which the terrain lift shifts from one foot to the other (see terrain_lift).
+FOOT_WEIGHT_SCALE = 0.02
+
+
+def terrain_lift(feet_xy: np.ndarray, feet_z: np.ndarray, terrain_height: Callable) -> np.ndarray:
+    """Per-frame lift ``(T,)`` that puts the stance foot on the terrain.
+
+    ``feet_xy (T, F, 2)`` are the placed foot joints' ground positions and ``feet_z (T, F)`` their heights
+    over the flat ground the clip was made on. The lift is the terrain height under the feet, weighted by
+    ``exp(-(z - z_lowest) / FOOT_WEIGHT_SCALE)``: the foot bearing the weight (the lowest) decides, and the
+    weight passes smoothly to the other foot as it comes down, so the root does not jump.
+    """
+    T, F = feet_z.shape
+    h = np.asarray(terrain_height(feet_xy.reshape(-1, 2)), dtype=np.float64).reshape(T, F)
+    w = np.exp(-(feet_z - feet_z.min(axis=1, keepdims=True)) / FOOT_WEIGHT_SCALE)
+    return (w * h).sum(axis=1) / w.sum(axis=1)
+
+
 def transform_motion(motion: Motion, yaw: float, pivot, offset, *, terrain_height: Callable | None = None,
-                     rest_pelvis=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     rest_pelvis=(0.0, 0.0, 0.0), feet: np.ndarray | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(global_orient (T, 3), body_pose (T, 23, 3), transl (T, 3))`` of ``motion`` turned by ``yaw``
     about the vertical through ``pivot (2,)``, moved by ``offset (2,)``, and (if ``terrain_height`` is
-    given) lifted per frame by the terrain height under the new pelvis. ``rest_pelvis (3,)`` is
-    ``rest_joints[0]`` (SMPL semantics: pelvis = rest_pelvis + transl)."""
+    given) lifted per frame by the terrain under the feet: ``feet (T, F, 3)`` are the clip's foot joints
+    before the turn (see :func:`terrain_lift`); without them, the terrain under the pelvis.
+    ``rest_pelvis (3,)`` is ``rest_joints[0]`` (SMPL semantics: pelvis = rest_pelvis + transl)."""
     R = _rz(float(yaw))
     go = matrix_to_axis_angle(R @ axis_angle_to_matrix(motion.global_orient))
     r0 = np.asarray(rest_pelvis, dtype=np.float64)
@@ -241,8 +262,26 @@ def transform_motion(motion: Motion, yaw: float, pivot, offset, *, terrain_heigh
     off = np.array([offset[0], offset[1], 0.0])
     pelvis = (motion.transl + r0 - piv) @ R.T + piv + off
     if terrain_height is not None:
-        pelvis[:, 2] += terrain_height(pelvis[:, :2])
+        if feet is None:
+            pelvis[:, 2] += terrain_height(pelvis[:, :2])
+        else:
+            feet_xy = (feet[..., :2] - piv[:2]) @ R[:2, :2].T + piv[:2] + off[:2]
+            pelvis[:, 2] += terrain_lift(feet_xy, feet[..., 2], terrain_height)
     return go, motion.body_pose.copy(), pelvis - r0
+
+
+def place_motion(motion: Motion, phenotype, yaw: float, pivot, offset, terrain_height: Callable) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
+    """The world ``(global_orient, body_pose, transl)`` of a raw clip placed as :func:`place_people` placed
+    it: put on the ground for this body (``phenotype (6,)``), turned, moved, lifted by the terrain. Used to
+    rebuild a placed person from its description (a sequence spec stores no arrays)."""
+    body = get_body_model("anny")
+    p = np.asarray(phenotype, dtype=np.float64)
+    rest = body.rest_joints(p)
+    grounded = put_on_ground(motion, rest, floor_z=float(body.rest_sole_z(p)))
+    feet = body.joints(p, grounded.global_orient, grounded.body_pose, grounded.transl)[:, list(FOOT_JOINTS)]
+    return transform_motion(grounded, yaw, pivot, offset, terrain_height=terrain_height, rest_pelvis=rest[0],
+                            feet=feet)
 
 
 def _horizontal(J_xy: np.ndarray, pivot: np.ndarray, theta: np.ndarray, centre: np.ndarray) -> np.ndarray:
@@ -359,7 +398,7 @@ def place_people(scene, motions, rng: np.random.Generator, *, n_people: int, phe
                 continue
             offset = centre - pivot
             go, bp, tr = transform_motion(motion, theta, pivot, offset, terrain_height=scene.terrain_height,
-                                          rest_pelvis=rest[0])
+                                          rest_pelvis=rest[0], feet=J[:, list(FOOT_JOINTS)])  # = place_motion
             result.people.append(PlacedPerson(raw.id, desc, float(theta), tuple(float(v) for v in pivot),
                                               tuple(float(v) for v in offset), tuple(float(v) for v in p),
                                               float(motion.fps), go, bp, tr))

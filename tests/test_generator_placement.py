@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from generator.placement import (MotionPool, Placement, PlacementError, ProceduralMotions, place_people,
-                                 transform_motion)
+                                 terrain_lift, transform_motion)
 from generator.scenes import Lighting, Material, NavGrid, Obstacle, Scene, Terrain, label_navigable, sample_scene
 from hcm.body import MID_PHENOTYPE, get_body_model
 from hcm.conventions import FOOT_JOINTS
@@ -108,7 +108,9 @@ def test_placed_arrays_are_the_rigid_transform(placed, family, body):
         c, s = math.cos(p.yaw), math.sin(p.yaw)
         R = np.array([[c, -s], [s, c]])
         xy = (J0[..., :2] - np.asarray(p.pivot)) @ R.T + np.asarray(p.pivot) + np.asarray(p.offset)
-        z = J0[..., 2] + scene.terrain_height(xy[:, 0])[:, None]
+        feet = list(FOOT_JOINTS)
+        lift = terrain_lift(xy[:, feet], J0[:, feet, 2], scene.terrain_height)
+        z = J0[..., 2] + lift[:, None]
         np.testing.assert_allclose(J[..., :2], xy, atol=1e-6)
         np.testing.assert_allclose(J[..., 2], z, atol=1e-6)
         np.testing.assert_array_equal(p.body_pose, m.body_pose)
@@ -252,3 +254,18 @@ def test_motion_pool_draws_test_clips(body):
     pl = place_people(_walled(8.0), motions, np.random.default_rng(0), n_people=2)
     ids = {m.id for m in motions if m.split == "test"}
     assert all(p.motion_id in ids and p.motion_source["kind"] == "pool" for p in pl.people)
+
+
+def test_terrain_lift_puts_the_stance_foot_on_a_slope():
+    slope = 0.12
+
+    def plane(xy):
+        return slope * xy[:, 0]
+
+    # Two feet 0.4 m apart in x: the lower one (z = 0) bears the weight.
+    xy = np.array([[[0.0, 0.0], [0.4, 0.0]], [[0.0, 0.0], [0.4, 0.0]]])
+    z = np.array([[0.0, 0.20], [0.20, 0.0]])
+    lift = terrain_lift(xy, z, plane)
+    np.testing.assert_allclose(lift, [0.0, slope * 0.4], atol=1e-4)
+    # Both feet down: the mean of the heights under them.
+    np.testing.assert_allclose(terrain_lift(xy[:1], np.zeros((1, 2)), plane), [slope * 0.2])

@@ -1,7 +1,8 @@
-"""Reading Blender's passes back: planar depth from a multilayer OpenEXR file.
+"""Reading Blender's passes back: planar depth and exact instance ids from multilayer OpenEXR files.
 
 Blender 5.0 writes the Z pass of Workbench and Cycles as planar camera depth in metres, with 1e10
-where nothing was hit (DESIGN §11); the dataset stores ``inf`` there.
+where nothing was hit (DESIGN §11); the dataset stores ``inf`` there. The id render stores instance
+id ``k`` as the red value ``k / ID_SCALE`` (exact in float32), with anti-aliasing off.
 """
 
 from __future__ import annotations
@@ -14,21 +15,46 @@ from hcm.errors import FormatError
 
 #: Blender's value for "no surface hit" in the Z pass.
 BLENDER_NO_HIT = 1e10
+#: Instance ids are stored in the red channel as ``id / ID_SCALE`` (exact in float32).
+ID_SCALE = 256.0
+
+
+def _channels(path: Path) -> dict[str, np.ndarray]:
+    import OpenEXR
+
+    try:
+        parts = OpenEXR.File(str(path)).parts
+    except Exception as exc:  # OpenEXR raises its own error types
+        raise FormatError(path, None, "a readable OpenEXR file", f"{type(exc).__name__}: {exc}") from None
+    return {name: ch.pixels for part in parts for name, ch in part.channels.items()}
+
+
+def _depth(path: Path, channels: dict[str, np.ndarray]) -> np.ndarray:
+    name = next((k for k in channels if k.endswith("Depth.Z")), None)
+    if name is None:
+        raise FormatError(path, "*.Depth.Z", "a depth channel (enable the Z pass)", f"channels {sorted(channels)}")
+    depth = np.asarray(channels[name], dtype=np.float32)
+    return np.where(depth >= BLENDER_NO_HIT * 0.5, np.float32(np.inf), depth)
 
 
 def read_exr_depth(path: str | Path) -> np.ndarray:
     """Planar depth ``(H, W)`` float32 from a multilayer EXR's ``*.Depth.Z`` channel; ``inf`` where
     Blender hit nothing."""
-    import OpenEXR
-
     path = Path(path)
-    try:
-        parts = OpenEXR.File(str(path)).parts
-    except Exception as exc:  # OpenEXR raises its own error types
-        raise FormatError(path, None, "a readable OpenEXR file", f"{type(exc).__name__}: {exc}") from None
-    for part in parts:
-        for name, channel in part.channels.items():
-            if name.endswith("Depth.Z"):
-                depth = np.asarray(channel.pixels, dtype=np.float32)
-                return np.where(depth >= BLENDER_NO_HIT * 0.5, np.float32(np.inf), depth)
-    raise FormatError(path, "*.Depth.Z", "a depth channel (enable the Z pass)", "none")
+    return _depth(path, _channels(path))
+
+
+def read_id_exr(path: str | Path, *, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Instance ids ``(H, W)`` uint16 and planar depth ``(H, W)`` float32 (``inf``: no hit; ``None``
+    when ``depth=False``) from an id render."""
+    path = Path(path)
+    channels = _channels(path)
+    name = next((k for k in channels if k.endswith("Combined.R")), None)
+    if name is None:
+        name = next((k for k in channels if k.endswith("Combined")), None)
+    if name is None:
+        raise FormatError(path, "*.Combined", "the id render's colour channel", f"channels {sorted(channels)}")
+    red = np.asarray(channels[name])
+    red = red[..., 0] if red.ndim == 3 else red
+    ids = np.rint(red * ID_SCALE).astype(np.uint16)
+    return ids, (_depth(path, channels) if depth else None)

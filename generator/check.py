@@ -1,0 +1,412 @@
+"""``hcm-check``: validate a generated dataset against its format and against its own pixels.
+
+Each check is a named :class:`Figure` with a threshold (docs/check.md gives the definitions).
+Unreadable input (no index.json, a sequence that ``read_sequence`` rejects, a frame file that
+exists but cannot be decoded) raises :class:`hcm.errors.FormatError`; everything else is a
+figure that passes or fails.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcm.errors import FormatError
+from hcm.geometry import project_points
+from hcm.io.dataset import Dataset, SequenceGT, read_sequence
+from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
+
+#: The visible surface may lie this far (m) in front of a visible joint: the body's thickness.
+BODY_TOLERANCE = 0.25
+MIN_OWN_MASK_SHARE = 0.98
+MIN_DEPTH_AGREE_SHARE = 0.98
+MAX_FLOATING_SHARE = 0.02
+MIN_LABEL_AGREEMENT = 0.999
+MAX_BBOX_ERROR = 1e-6  # px
+MAX_JOINTS_2D_ERROR = 1e-6  # px
+MAX_JOINTS_WORLD_ERROR = 1e-6  # m
+MAX_INTRINSICS_DRIFT = 1e-6  # px
+MIN_DOLLY_FOCAL_RATIO = 1.5
+MAX_USD_CAMERA_ERROR = 1e-3  # px
+
+
+@dataclass
+class Figure:
+    """One checked quantity. ``relation`` is ``">="`` or ``"<="``; ``threshold None`` means
+    reported, not checked; ``value None`` means nothing to measure (it passes). ``kind`` says how
+    sequences combine: ``share`` (pooled over ``count``), ``max`` or ``count`` (summed)."""
+
+    value: float | None
+    threshold: float | None
+    relation: str
+    kind: str
+    count: int = 0
+
+    @property
+    def passed(self) -> bool:
+        if self.value is None or self.threshold is None:
+            return True
+        return self.value >= self.threshold if self.relation == ">=" else self.value <= self.threshold
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "passed": self.passed}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Figure:
+        return cls(value=d["value"], threshold=d["threshold"], relation=d["relation"], kind=d["kind"],
+                   count=int(d["count"]))
+
+
+@dataclass
+class SequenceCheck:
+    """The figures of one sequence and its failures as readable strings."""
+
+    name: str
+    n_frames: int
+    frames_checked: int
+    n_people: int
+    figures: dict[str, Figure] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "n_frames": self.n_frames, "frames_checked": self.frames_checked,
+                "n_people": self.n_people, "figures": {k: f.to_dict() for k, f in self.figures.items()},
+                "failures": list(self.failures), "ok": self.ok}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SequenceCheck:
+        return cls(name=d["name"], n_frames=int(d["n_frames"]), frames_checked=int(d["frames_checked"]),
+                   n_people=int(d["n_people"]),
+                   figures={k: Figure.from_dict(f) for k, f in d["figures"].items()}, failures=list(d["failures"]))
+
+
+@dataclass
+class CheckReport:
+    """All checked sequences, dataset-level failures and the pooled figures."""
+
+    root: str
+    stride: int
+    sequences: list[SequenceCheck] = field(default_factory=list)
+    dataset_failures: list[str] = field(default_factory=list)  # not tied to one sequence
+    seconds: float = 0.0  # wall time of the check
+
+    @property
+    def failures(self) -> list[str]:
+        """Every failure: the dataset's, then each sequence's prefixed with its name."""
+        return [f"dataset: {f}" for f in self.dataset_failures] + [
+            f"{s.name}: {f}" for s in self.sequences for f in s.failures]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    def total(self) -> dict[str, Figure]:
+        """Figures over all sequences: shares pooled by count, maxima maxed, counts summed."""
+        out: dict[str, Figure] = {}
+        for name in dict.fromkeys(k for s in self.sequences for k in s.figures):
+            figs = [s.figures[name] for s in self.sequences if name in s.figures]
+            vals = [f for f in figs if f.value is not None]
+            first = figs[0]
+            count = sum(f.count for f in figs)
+            if not vals:
+                value = None
+            elif first.kind == "share":
+                value = sum(f.value * f.count for f in vals) / max(1, sum(f.count for f in vals))
+            elif first.kind == "count":
+                value = float(sum(f.value for f in vals))
+            else:
+                value = max(f.value for f in vals)
+            # A threshold that differs between sequences (e.g. dolly zoom only) is not pooled.
+            thresholds = {f.threshold for f in figs}
+            out[name] = Figure(value=value, threshold=first.threshold if len(thresholds) == 1 else None,
+                               relation=first.relation, kind=first.kind, count=count)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"root": self.root, "stride": self.stride, "seconds": float(self.seconds), "ok": self.ok,
+                "dataset_failures": list(self.dataset_failures),
+                "sequences": [s.to_dict() for s in self.sequences],
+                "total": {k: f.to_dict() for k, f in self.total().items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CheckReport:
+        return cls(root=d["root"], stride=int(d["stride"]), dataset_failures=list(d["dataset_failures"]),
+                   seconds=float(d["seconds"]),
+                   sequences=[SequenceCheck.from_dict(s) for s in d["sequences"]])
+
+
+def _share(num: int, den: int, threshold: float, relation: str) -> Figure:
+    return Figure(value=None if den == 0 else num / den, threshold=threshold, relation=relation, kind="share",
+                  count=int(den))
+
+
+def _max(values: list[float], threshold: float | None) -> Figure:
+    return Figure(value=float(max(values)) if values else None, threshold=threshold, relation="<=", kind="max",
+                  count=len(values))
+
+
+def pixel_of(uv: np.ndarray, z: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """In-image flags and pixel rows/columns ``(...)`` of 2D points ``uv (..., 2)`` with depth ``z (...)``.
+
+    Pixel centres are at integers: the pixel is ``(round(v), round(u))``, ties rounded up; a point is in the image
+    iff ``-0.5 <= u < W - 0.5``, ``-0.5 <= v < H - 0.5`` and ``z > 0``. Rows/columns of points
+    outside are 0.
+    """
+    u, v = uv[..., 0], uv[..., 1]
+    with np.errstate(invalid="ignore"):
+        inside = (z > 0) & (u >= -0.5) & (u < width - 0.5) & (v >= -0.5) & (v < height - 0.5)
+    # Round half up, floor(x + 0.5), as the generator does (generator/groundtruth.py): -0.5 → 0.
+    row = np.where(inside, np.floor(np.where(inside, v, 0.0) + 0.5), 0).astype(np.int64)
+    col = np.where(inside, np.floor(np.where(inside, u, 0.0) + 0.5), 0).astype(np.int64)
+    return inside, row, col
+
+
+def joint_visibility(uv: np.ndarray, z: np.ndarray, person: int, mask: np.ndarray,
+                     depth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The generator's visibility rule for person ``person``'s joints ``uv (J, 2)``, ``z (J,)``.
+
+    Returns ``visible (J,)`` (in image, on the person's own mask id ``person + 1``, and the
+    visible surface at most :data:`BODY_TOLERANCE` in front of the joint), ``inside (J,)``, and
+    the mask id and depth at each joint's pixel ``(J,)`` (0 and inf outside).
+    """
+    H, W = mask.shape
+    inside, row, col = pixel_of(uv, z, W, H)
+    ids = np.where(inside, mask[row, col], 0)
+    d = np.where(inside, depth[row, col], np.inf)
+    with np.errstate(invalid="ignore"):
+        visible = inside & (ids == person + 1) & (d >= z - BODY_TOLERANCE)
+    return visible, inside, ids, d
+
+
+def mask_box(mask_person: np.ndarray) -> np.ndarray:
+    """xyxy box ``(4,)`` in pixel-edge coordinates of a boolean mask ``(H, W)``; zeros if empty."""
+    rows, cols = np.flatnonzero(mask_person.any(axis=1)), np.flatnonzero(mask_person.any(axis=0))
+    if rows.size == 0:
+        return np.zeros(4)
+    return np.array([cols[0] - 0.5, rows[0] - 0.5, cols[-1] + 0.5, rows[-1] + 0.5])
+
+
+def _check_files(seq_dir: Path, seq: SequenceGT, frames: np.ndarray, failures: list[str]) -> int:
+    """Existence of every frame file; image sizes of the checked frames. Returns the problem count."""
+    from PIL import Image
+
+    W, H, T = seq.meta["width"], seq.meta["height"], seq.n_frames
+    problems = 0
+    # DESIGN §5: the RGB frames may be one rgb.mp4 instead of PNGs.
+    rgb_video = (seq_dir / "rgb.mp4").is_file()
+    for kind in (DEPTH_DIR, MASK_DIR) if rgb_video else (RGB_DIR, DEPTH_DIR, MASK_DIR):
+        missing = [t for t in range(T) if not frame_path(seq_dir, kind, t).is_file()]
+        if missing:
+            problems += len(missing)
+            failures.append(f"format: {len(missing)} of {T} {kind} files missing (first: "
+                            f"{frame_path(seq_dir, kind, missing[0]).name})")
+    for t in [] if rgb_video else frames:
+        path = frame_path(seq_dir, RGB_DIR, int(t))
+        if path.is_file():
+            try:
+                with Image.open(path) as im:
+                    size = im.size
+            except Exception as exc:
+                raise FormatError(path, None, "a readable RGB PNG", f"{type(exc).__name__}: {exc}") from None
+            if size != (W, H):
+                problems += 1
+                failures.append(f"format: {path.name} in rgb is {size[0]}x{size[1]}, expected {W}x{H}")
+    for name in ("scene.usdc", "spec.json"):
+        if not (seq_dir / name).is_file():
+            problems += 1
+            failures.append(f"format: {name} missing")
+    return problems
+
+
+def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
+    """Largest pixel distance between the USD camera's projection (through Gf.Camera's frustum)
+    and camera.npz's, over a few probe points in front of the camera at the checked frames."""
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise FormatError(path, None, "a USD stage", "unreadable")
+    prim = stage.GetPrimAtPath("/World/Camera")
+    if not prim or not prim.IsA(UsdGeom.Camera):
+        raise FormatError(path, "/World/Camera", "a UsdGeom.Camera prim", "none")
+    cam = UsdGeom.Camera(prim)
+    W, H = seq.meta["width"], seq.meta["height"]
+    c = seq.camera
+    # Probe points: fixed camera-frame points spread over the image, taken to the world.
+    X_cam = np.array([[0.0, 0.0, 3.0], [1.0, 0.5, 4.0], [-1.5, -0.7, 6.0], [0.3, -1.0, 2.0]])
+    err = 0.0
+    for t in frames:
+        t = int(t)
+        X = (X_cam - c.t_cw[t]) @ c.R_cw[t]  # R_cwᵀ (x - t)
+        uv, _ = project_points(X[None], c.K[t:t + 1], c.R_cw[t:t + 1], c.t_cw[t:t + 1])
+        frustum = cam.GetCamera(float(t)).frustum
+        P = np.array(frustum.ComputeViewMatrix()) @ np.array(frustum.ComputeProjectionMatrix())
+        Xh = np.c_[X, np.ones(len(X))] @ P  # USD's row-vector convention
+        ndc = Xh[:, :2] / Xh[:, 3:]
+        uv_usd = np.stack([(ndc[:, 0] + 1) / 2 * W - 0.5, (1 - ndc[:, 1]) / 2 * H - 0.5], axis=-1)
+        err = max(err, float(np.max(np.abs(uv_usd - uv[0]))))
+    return err
+
+
+def _check_intrinsics(seq: SequenceGT, figures: dict[str, Figure]) -> None:
+    K = seq.camera.K
+    f = np.sqrt(K[:, 0, 0] * K[:, 1, 1])
+    ratio = float(f.max() / f.min())
+    if seq.meta["camera"].get("heuristic") == "dolly_zoom":
+        drift = float(np.max(np.abs(K[:, :2, 2] - K[0, :2, 2])))
+        figures["dolly_zoom_focal_ratio"] = Figure(ratio, MIN_DOLLY_FOCAL_RATIO, ">=", "max", len(K))
+        figures["intrinsics_drift_px"] = Figure(drift, MAX_INTRINSICS_DRIFT, "<=", "max", len(K))
+    else:
+        drift = float(np.max(np.abs(K - K[0])))
+        figures["dolly_zoom_focal_ratio"] = Figure(ratio, None, ">=", "max", len(K))
+        figures["intrinsics_drift_px"] = Figure(drift, MAX_INTRINSICS_DRIFT, "<=", "max", len(K))
+
+
+def _check_joints(seq: SequenceGT, figures: dict[str, Figure], failures: list[str]) -> None:
+    c = seq.camera
+    err2d: list[float] = []
+    err3d: list[float] = []
+    body_model = seq.meta.get("body_model", "anny")
+    body = None
+    if body_model == "anny":
+        from hcm.body import get_body_model
+
+        body = get_body_model("anny")
+    for p in seq.people:
+        fr = p.frames
+        uv, _ = project_points(p.joints_world, c.K[fr], c.R_cw[fr], c.t_cw[fr])
+        stored_nan, proj_nan = np.isnan(p.joints_2d), np.isnan(uv)
+        if np.any(stored_nan != proj_nan):
+            failures.append(f"joints_2d: person {p.index} has NaN (behind the camera) where the projection "
+                            "has a pixel, or the other way round")
+        both = ~(stored_nan | proj_nan)
+        err2d.append(float(np.max(np.abs(p.joints_2d[both] - uv[both]), initial=0.0)))
+        if body is not None:
+            joints = body.joints(p.phenotype, p.global_orient, p.body_pose, p.transl)
+            err3d.append(float(np.max(np.abs(joints - p.joints_world), initial=0.0)))
+    figures["joints_2d_error_px"] = _max(err2d, MAX_JOINTS_2D_ERROR)
+    figures["joints_world_error_m"] = _max(err3d, MAX_JOINTS_WORLD_ERROR if body is not None else None)
+
+
+def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
+    """Check one sequence folder on every ``stride``-th frame (file existence: every frame).
+
+    Raises :class:`FormatError` when the sequence cannot be read.
+    """
+    if stride < 1:
+        raise ValueError(f"stride: expected a positive integer, got {stride}")
+    seq_dir = Path(seq_dir)
+    seq = read_sequence(seq_dir)
+    W, H, T = seq.meta["width"], seq.meta["height"], seq.n_frames
+    n_people = len(seq.people)
+    frames = np.arange(0, T, stride)
+    result = SequenceCheck(name=seq_dir.name, n_frames=T, frames_checked=len(frames), n_people=n_people)
+    figs, failures = result.figures, result.failures
+    problems = _check_files(seq_dir, seq, frames, failures)
+
+    # Per person: frame → row in the person's arrays; joint pixels and depths of all frames at once.
+    rows = []
+    proj = []
+    for p in seq.people:
+        index = np.full(T, -1)
+        index[p.frames] = np.arange(len(p.frames))
+        rows.append(index)
+        proj.append(project_points(p.joints_world, seq.camera.K[p.frames], seq.camera.R_cw[p.frames],
+                                   seq.camera.t_cw[p.frames]))
+    n_vis = n_own = n_depth_ok = n_inside = n_floating = n_labels = n_agree = n_vf_bad = 0
+    bbox_err: list[float] = []
+    for t in frames:
+        t = int(t)
+        mpath, dpath = frame_path(seq_dir, MASK_DIR, t), frame_path(seq_dir, DEPTH_DIR, t)
+        if not (mpath.is_file() and dpath.is_file()):
+            continue  # counted as missing above
+        mask, depth = read_mask_png(mpath), read_depth_exr(dpath)
+        bad = False
+        for name, img in (("masks", mask), ("depth", depth)):
+            if img.shape != (H, W):
+                failures.append(f"format: {name}/{mpath.stem} is {img.shape[1]}x{img.shape[0]}, expected {W}x{H}")
+                bad = True
+        if int(mask.max(initial=0)) > n_people:
+            failures.append(f"format: masks/{mpath.name} holds id {int(mask.max())} > {n_people} people")
+            bad = True
+        if np.any(np.isnan(depth) | (depth <= 0)):
+            failures.append(f"format: depth/{dpath.name} holds NaN or non-positive values")
+            bad = True
+        if bad:
+            problems += 1
+            continue
+        for i, p in enumerate(seq.people):
+            r = rows[i][t]
+            if r < 0:
+                continue
+            uv, z = proj[i][0][r], proj[i][1][r]
+            visible, inside, ids, d = joint_visibility(uv, z, i, mask, depth)
+            stored = p.joint_visible[r]
+            n_vis += int(stored.sum())
+            n_own += int(np.sum(stored & inside & (ids == i + 1)))
+            n_depth_ok += int(np.sum(stored & (np.abs(d - z) <= BODY_TOLERANCE)))
+            n_inside += int(inside.sum())
+            with np.errstate(invalid="ignore"):
+                floating = inside & (((ids == 0) & (d > z + BODY_TOLERANCE)) | np.isinf(d))
+            n_floating += int(floating.sum())
+            n_labels += stored.size
+            n_agree += int(np.sum(stored == visible))
+            own = mask == i + 1
+            bbox_err.append(float(np.max(np.abs(mask_box(own) - p.bbox[r]))))
+            vf, has_pixels = float(p.visible_fraction[r]), bool(own.any())
+            n_vf_bad += int(vf > 1.0 or (vf > 0) != has_pixels)
+    figs["format_problems"] = Figure(float(problems), 0.0, "<=", "count", len(frames))
+    usd = seq_dir / "scene.usdc"
+    usd_err = [_usd_camera_error(usd, seq, frames[:: max(1, len(frames) // 5)])] if usd.is_file() else []
+    figs["usd_camera_error_px"] = _max(usd_err, MAX_USD_CAMERA_ERROR)
+    figs["own_mask_share"] = _share(n_own, n_vis, MIN_OWN_MASK_SHARE, ">=")
+    figs["depth_agree_share"] = _share(n_depth_ok, n_vis, MIN_DEPTH_AGREE_SHARE, ">=")
+    figs["floating_share"] = _share(n_floating, n_inside, MAX_FLOATING_SHARE, "<=")
+    figs["label_agreement"] = _share(n_agree, n_labels, MIN_LABEL_AGREEMENT, ">=")
+    figs["bbox_error_px"] = _max(bbox_err, MAX_BBOX_ERROR)
+    figs["visible_fraction_bad"] = Figure(float(n_vf_bad), 0.0, "<=", "count", len(bbox_err))
+    _check_joints(seq, figs, failures)
+    _check_intrinsics(seq, figs)
+    for name, fig in figs.items():
+        if not fig.passed and name != "format_problems":
+            failures.append(f"{name}: {fig.value:.6g}, expected {fig.relation} {fig.threshold:g}")
+    return result
+
+
+def check_dataset(root: str | Path, *, stride: int = 1, sequences: list[str] | None = None) -> CheckReport:
+    """Check the sequences of a dataset (all, or those named) on every ``stride``-th frame.
+
+    Raises :class:`FormatError` on unreadable input (no index.json, an unknown sequence name, a
+    sequence the readers reject, an undecodable frame file).
+    """
+    start = time.perf_counter()
+    ds = Dataset(root)
+    names = ds.sequence_names
+    report = CheckReport(root=str(root), stride=stride)
+    if sequences:
+        unknown = [n for n in sequences if n not in names]
+        if unknown:
+            raise FormatError(ds.root / "index.json", "sequences", f"a sequence named {unknown[0]!r}", "none")
+        names = [n for n in names if n in sequences]
+    else:
+        unlisted = sorted(p.name for p in ds.root.iterdir() if (p / "meta.json").is_file() and p.name not in names)
+        if unlisted:
+            report.dataset_failures.append(f"index.json does not list {len(unlisted)} sequence folder(s): {unlisted[0]}, ...")
+    for name in names:
+        if not (ds.root / name).is_dir():
+            raise FormatError(ds.root / "index.json", "sequences", f"a folder for sequence {name!r}", "none")
+        report.sequences.append(check_sequence(ds.root / name, stride=stride))
+    report.seconds = time.perf_counter() - start
+    return report
+
+
+__all__ = ["BODY_TOLERANCE", "CheckReport", "Figure", "SequenceCheck", "check_dataset", "check_sequence",
+           "joint_visibility", "mask_box", "pixel_of"]

@@ -1,0 +1,225 @@
+"""Making a whole dataset: sequences in worker processes, resumable, sharded, with progress.
+
+    generate_dataset(GeneratorConfig(seed=0, n_frames=90), Path("out"), n=25,
+                     options=GenerateOptions(workers=2, quality="preview"))
+
+Every sequence is a pure function of ``(config, index)`` (DESIGN §10), so
+
+- ``shard=(K, N)`` makes the sequences whose index is ``K`` modulo ``N`` (several machines, one folder);
+- a rerun skips complete sequences, redoes broken ones and removes what a killed run left half done;
+- each sequence runs in a fresh worker process (``spawn``; one Blender per sequence, nothing leaks
+  between sequences); ``workers`` of them at once.
+
+When the run ends, ``index.json`` and ``DATASHEET.md`` are rebuilt from every complete sequence in the folder.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue as queue_mod
+import shutil
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+from generator.pipeline import GENERATOR_VERSION, generate_sequence, is_complete
+from generator.spec import GeneratorConfig, make_spec, read_spec, sequence_name
+from hcm.errors import FormatError, HCMInputError
+from hcm.io.dataset import SCHEMA_VERSION
+from hcm.io.validate import load_json
+
+
+@dataclass(frozen=True)
+class GenerateOptions:
+    """How to render (none of it changes the ground truth)."""
+
+    quality: str = "auto"
+    samples: int = 16
+    denoise: bool = True
+    workers: int = 1
+    shard: tuple[int, int] = (0, 1)
+    usd: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.workers, int) or not 1 <= self.workers <= 64:
+            raise HCMInputError(f"--workers: expected an integer in [1, 64], got {self.workers!r}")
+        if self.quality not in ("auto", "final", "preview"):
+            raise HCMInputError(f"--quality: expected auto, final or preview, got {self.quality!r}")
+
+
+def resolve_quality(quality: str, *, say=print) -> str:
+    """``auto`` → ``final`` where Blender (Cycles) finds a GPU, else ``preview``; says which."""
+    if quality != "auto":
+        return quality
+    from generator.render.gpu import detect_gpu
+
+    gpu = detect_gpu()
+    chosen = "final" if gpu else "preview"
+    say(f"hcm-generate: --quality auto: {'GPU ' + gpu if gpu else 'no GPU'} found by Blender; rendering {chosen}")
+    return chosen
+
+
+# --------------------------------------------------------------------------------------------- worker
+def _redirect_output(log: Path) -> None:
+    """Point this process's stdout and stderr (file descriptors 1 and 2, which Blender writes to from C)
+    at ``log``."""
+    import os
+
+    log.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+
+
+def _worker(task: dict, events) -> dict:
+    """One sequence, in its own process. ``events`` receives ``(name, frame)`` after each frame.
+    Blender's own output (one line per saved file) goes to ``OUT/.logs/<name>.log``, not the terminal."""
+    _redirect_output(Path(task["out"]) / ".logs" / f"{sequence_name(task['index'])}.log")
+    spec = read_spec(task["spec_path"]) if task.get("spec_path") else make_spec(
+        GeneratorConfig.from_dict(task["config"]), task["index"])
+    name = spec.name
+
+    def on_frame(i: int) -> None:
+        events.put((name, i))
+
+    res = generate_sequence(spec, task["out"], quality=task["quality"], samples=task["samples"],
+                            denoise=task["denoise"], usd=task["usd"], on_frame=on_frame)
+    return {"name": name, "timings": res.timings}
+
+
+def _run(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str]:
+    """Run ``tasks`` in worker processes with progress bars; returns error lines of failed sequences."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    ctx = mp.get_context("spawn")
+    manager = ctx.Manager()
+    events = manager.Queue()
+    errors: list[str] = []
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("ETA"), TimeRemainingColumn())
+    with Progress(*columns, disable=not options.progress, transient=False) as progress:
+        seq_bar = progress.add_task("sequences", total=len(tasks))
+        frame_bar = progress.add_task("frames", total=len(tasks) * n_frames)
+        pool = ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx, max_tasks_per_child=1)
+        try:
+            futures = {pool.submit(_worker, t, events): t for t in tasks}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                while True:
+                    try:
+                        events.get_nowait()
+                    except queue_mod.Empty:
+                        break
+                    progress.advance(frame_bar)
+                for f in done:
+                    t = futures[f]
+                    name = sequence_name(t["index"])
+                    try:
+                        f.result()
+                    except Exception as e:  # one broken sequence must not stop the others
+                        errors.append(f"{name}: {type(e).__name__}: {e}")
+                    progress.advance(seq_bar)
+        except KeyboardInterrupt:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+    manager.shutdown()
+    return errors
+
+
+# --------------------------------------------------------------------------------------------- dataset
+def _check_config(out: Path, config: GeneratorConfig) -> None:
+    index = out / "index.json"
+    if not index.is_file():
+        return
+    data = load_json(index)
+    before = data.get("generator", {}).get("config") if isinstance(data, dict) else None
+    if not isinstance(before, dict):
+        raise FormatError(index, "generator.config", "the configuration of the dataset", repr(before)[:80])
+    was = GeneratorConfig.from_dict(before).content()
+    now = config.content()
+    diff = sorted(k for k in now if was.get(k) != now[k])
+    if diff:
+        raise HCMInputError(f"{out}: holds a dataset made with other settings ({', '.join(diff)}: "
+                            f"{', '.join(f'{was[k]!r} there, {now[k]!r} now' for k in diff)}); "
+                            "use another --out or the same settings")
+
+
+def _clean_leftovers(out: Path, names: set[str]) -> None:
+    """Remove what killed runs left of ``names`` (temporary and trash folders)."""
+    for p in out.iterdir():
+        if p.is_dir() and p.name.startswith((".tmp-", ".trash-")):
+            seq = p.name.split("-", 2)[1] if p.name.count("-") >= 2 else ""
+            if seq in names:
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: GenerateOptions) -> int:
+    """Make sequences ``0 … n-1`` (this shard's) into ``out``; returns the exit status."""
+    out.mkdir(parents=True, exist_ok=True)
+    _check_config(out, config)
+    k, shards = options.shard
+    mine = [i for i in range(n) if i % shards == k]
+    todo = []
+    for i in mine:
+        seq = out / sequence_name(i)
+        if is_complete(seq, config.n_frames):
+            continue
+        if seq.exists():
+            print(f"hcm-generate: {seq.name} is incomplete; making it again", file=sys.stderr)
+        todo.append(i)
+    _clean_leftovers(out, {sequence_name(i) for i in todo})
+    quality = resolve_quality(options.quality)
+    done_before = len(mine) - len(todo)
+    print(f"hcm-generate: {len(todo)} sequences to make in {out}"
+          + (f" ({done_before} already complete)" if done_before else "") + f", quality {quality}, "
+          f"{config.width}x{config.height}, {config.n_frames} frames, {options.workers} worker(s)")
+    tasks = [{"config": config.to_dict(), "index": i, "out": str(out), "quality": quality,
+              "samples": options.samples, "denoise": options.denoise, "usd": options.usd} for i in todo]
+    start = time.perf_counter()
+    errors = _run(tasks, config.n_frames, options) if tasks else []
+    write_dataset_files(out, config)
+    elapsed = time.perf_counter() - start
+    print(f"hcm-generate: {len(todo) - len(errors)} made in {elapsed:.0f} s; dataset index: {out / 'index.json'}")
+    for e in errors:
+        print(f"hcm-generate: failed: {e}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> int:
+    """Render exactly the sequence ``spec_path`` describes into ``out/<name>``."""
+    spec = read_spec(spec_path)
+    out.mkdir(parents=True, exist_ok=True)
+    quality = resolve_quality(options.quality)
+    task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
+            "samples": options.samples, "denoise": options.denoise, "usd": options.usd}
+    errors = _run([task], spec.n_frames, options)
+    for e in errors:
+        print(f"hcm-generate: failed: {e}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def write_dataset_files(out: Path, config: GeneratorConfig) -> None:
+    """``index.json`` and ``DATASHEET.md`` from every complete sequence in ``out``."""
+    from generator.datasheet import write_datasheet
+    from hcm.io.dataset import write_index
+
+    metas = []
+    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
+        if is_complete(seq):
+            metas.append(load_json(seq / "meta.json"))
+    entries = [{"name": m["name"], "seed": m["seed"], "scene": m["scene"], "scene_family": m["scene_family"],
+                "camera": m["camera"]["heuristic"], "n_people": len(m["people"]), "n_frames": m["n_frames"]}
+               for m in metas]
+    write_index(out, sequences=entries, generator={"name": "hcm-bench", "version": GENERATOR_VERSION,
+                                                   "schema": SCHEMA_VERSION, "config": config.to_dict()})
+    write_datasheet(out, config, metas)

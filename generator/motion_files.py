@@ -1,0 +1,75 @@
+"""``--motions PATH``: clips from a folder of motion files (the project's ``.npz`` format, as
+``hcm-motion convert`` writes it from AMASS, CMU ASF/AMC or BVH).
+
+Only ``test``-split motions long enough for the sequence are drawn. A draw picks a motion and a window
+start; the description names the file by path and content hash, so a spec rebuilds exactly that window
+and refuses a file that changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from hcm.errors import HCMInputError
+from hcm.motion import Motion, load_motion, resample
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@lru_cache(maxsize=256)
+def _load(path: str, fps: float) -> Motion:
+    return resample(load_motion(path), fps)
+
+
+def _window(motion: Motion, start: int, n_frames: int) -> Motion:
+    sl = slice(start, start + n_frames)
+    return Motion(id=f"{motion.id}@{start}", source=motion.source, split=motion.split, fps=motion.fps,
+                  global_orient=motion.global_orient[sl].copy(), body_pose=motion.body_pose[sl].copy(),
+                  transl=motion.transl[sl].copy(), contacts=motion.contacts[sl].copy())
+
+
+@dataclass
+class FileMotions:
+    """Draws ``n_frames`` windows of the ``test``-split motions in ``folder`` (``*.npz``, recursively)."""
+
+    folder: str
+    n_frames: int
+    fps: float = 30.0
+    files: list[Path] = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        root = Path(self.folder)
+        if not root.is_dir():
+            raise HCMInputError(f"--motions: expected a folder of motion .npz files, got {self.folder!r}")
+        for path in sorted(root.rglob("*.npz")):
+            m = _load(str(path.resolve()), float(self.fps))
+            if m.split == "test" and m.n_frames >= self.n_frames:
+                self.files.append(path.resolve())
+        if not self.files:
+            raise HCMInputError(f"--motions {self.folder}: expected at least one test-split motion of "
+                                f">= {self.n_frames} frames at {self.fps:g} fps, found none")
+
+    def __call__(self, rng: np.random.Generator, rest_joints: np.ndarray) -> tuple[Motion, dict]:
+        path = self.files[int(rng.integers(len(self.files)))]
+        m = _load(str(path), float(self.fps))
+        start = int(rng.integers(m.n_frames - self.n_frames + 1))
+        desc = {"kind": "file", "path": str(path), "sha256": _sha256(path), "start": start,
+                "n_frames": int(self.n_frames), "fps": float(self.fps)}
+        return _window(m, start, self.n_frames), desc
+
+    @staticmethod
+    def build(desc: dict) -> Motion:
+        """Rebuild the window a description names; refuses a file whose content changed."""
+        path = Path(desc["path"])
+        if not path.is_file():
+            raise HCMInputError(f"motion file {path}: expected to exist (named by the spec), missing")
+        if _sha256(path) != desc["sha256"]:
+            raise HCMInputError(f"motion file {path}: content changed since the spec was made (sha256 differs)")
+        return _window(_load(str(path), float(desc["fps"])), int(desc["start"]), int(desc["n_frames"]))

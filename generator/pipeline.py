@@ -1,0 +1,201 @@
+"""One sequence, from its spec to a complete folder (DESIGN §5), written atomically.
+
+    spec = make_spec(config, index)
+    result = generate_sequence(spec, out_root, quality="preview")     # out_root/seq_00003/
+
+Steps: :func:`generator.spec.realize` rebuilds the motions and the camera; ``hcm.body`` gives each
+person's joints, COCO keypoints and mesh; the Blender adapter draws RGB, exact masks, planar depth and
+each person's solo silhouette; ground truth comes from the spec's geometry, with the masks and depth
+deciding only what is hidden (:mod:`generator.groundtruth`). Everything is written into
+``out_root/.tmp-<name>-<pid>/`` and renamed to ``out_root/<name>`` when complete, so a killed run leaves
+no half-written sequence under its final name.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from generator.groundtruth import BodyTrack, sequence_ground_truth, terrain_contacts
+from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
+from hcm.body import get_body_model
+from hcm.io.dataset import SequenceGT, write_sequence
+from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
+
+GENERATOR_VERSION = "0.4.0"
+#: Files a complete sequence folder holds besides the per-frame folders.
+SEQUENCE_FILES = ("meta.json", "camera.npz", "people.npz", "camera_tum.txt", "spec.json")
+#: Texture sizes (pixels) of the ground and obstacle materials and of a person's body.
+MATERIAL_TEXTURE_SIZE = 512
+BODY_TEXTURE_SIZE = 1024
+
+
+@dataclass
+class SequenceResult:
+    """Where a sequence went and what it cost (seconds, by stage)."""
+
+    path: Path
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def body_tracks(content: SequenceContent) -> list[BodyTrack]:
+    """Joints, keypoints, float32 mesh vertices and contacts of every person of ``content``."""
+    body = get_body_model(content.spec.body_model)
+    out = []
+    for p in content.people:
+        fw = body.forward(p.phenotype, p.global_orient, p.body_pose, p.transl)
+        contacts = terrain_contacts(fw.joints, content.spec.fps, body.rest_joints(p.phenotype),
+                                    float(body.rest_sole_z(p.phenotype)), content.scene.terrain_height)
+        out.append(BodyTrack(p.phenotype, p.global_orient, p.body_pose, p.transl, fw.joints, fw.coco17,
+                             fw.vertices.astype(np.float32), contacts))
+    return out
+
+
+def _material_key(material) -> str:
+    return hashlib.sha1(json.dumps(material.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quality: str, samples: int = 16,
+                     denoise: bool = True):
+    """The plain-data :class:`~generator.render.blender.RenderJob` of a realised sequence: the scene's
+    textured terrain and obstacles (instance 0), then person ``i`` as instance ``i + 1`` with its look."""
+    from generator.looks import body_uv, paint_body_texture
+    from generator.meshes import scene_meshes
+    from generator.render.blender import RenderJob, RenderMesh
+    from generator.textures import paint_material
+
+    spec = content.spec
+    textures: dict[str, np.ndarray] = {}
+    meshes = []
+    for m in scene_meshes(content.scene):
+        key = None
+        if m.material is not None:
+            key = "mat_" + _material_key(m.material)
+            if key not in textures:
+                textures[key] = paint_material(m.material, size=MATERIAL_TEXTURE_SIZE)
+        color = tuple(m.material.base_color) if m.material is not None else (0.6, 0.6, 0.6)
+        meshes.append(RenderMesh(m.name, m.faces, m.vertices, color=color, instance_id=0, uv=m.uv, texture=key))
+    model = get_body_model(spec.body_model)
+    uv = body_uv(model)
+    for i, (p, b) in enumerate(zip(content.people, bodies)):
+        key = f"person_{i}"
+        textures[key] = paint_body_texture(p.spec.look, model, size=BODY_TEXTURE_SIZE)
+        meshes.append(RenderMesh(key, model.faces, b.vertices, color=tuple(p.spec.look.skin),
+                                 instance_id=i + 1, uv=uv, texture=key))
+    cam = content.camera
+    return RenderJob(spec.width, spec.height, cam.K, cam.R_cw, cam.t_cw, meshes,
+                     world_color=tuple(content.scene.lighting.sky_horizon_color), textures=textures,
+                     lighting=content.scene.lighting, quality=quality, samples=samples, denoise=denoise)
+
+
+class _Frames:
+    """Lazy per-frame reader (``frames[i]``) of a sequence's masks or depth."""
+
+    def __init__(self, seq_dir: Path, kind: str):
+        self.seq_dir, self.kind = seq_dir, kind
+        self.read = read_mask_png if kind == MASK_DIR else read_depth_exr
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        return self.read(frame_path(self.seq_dir, self.kind, i))
+
+
+def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str) -> dict:
+    """``meta.json`` (DESIGN §5): what a user of the sequence needs to know, JSON-ready."""
+    return {
+        "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
+        "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
+        "camera": spec.camera, "camera_target": int(spec.camera_target), "fps": float(spec.fps),
+        "n_frames": int(spec.n_frames), "width": int(spec.width), "height": int(spec.height),
+        "body_model": spec.body_model, "quality": quality, "generator_version": GENERATOR_VERSION,
+        "people": [{"id": i, "motion_id": p.motion_id, "motion_source": p.motion_source,
+                    "phenotype": [float(v) for v in p.phenotype], "look": p.look.to_dict()}
+                   for i, p in enumerate(spec.people)],
+    }
+
+
+def tmp_dir_for(out_root: Path, name: str) -> Path:
+    return out_root / f".tmp-{name}-{os.getpid()}"
+
+
+def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str = "preview", samples: int = 16,
+                      denoise: bool = True, usd: bool = True, on_frame: Callable[[int], None] | None = None,
+                      ) -> SequenceResult:
+    """Render ``spec`` and write its complete folder ``out_root/<spec.name>`` (replacing a broken one)."""
+    from generator.render.blender import render
+
+    out_root = Path(out_root)
+    out_root.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock
+        clock = now
+
+    content = realize(spec)
+    bodies = body_tracks(content)
+    lap("spec_and_bodies")
+    tmp = tmp_dir_for(out_root, spec.name)
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    job = build_render_job(content, bodies, quality=quality, samples=samples, denoise=denoise)
+    lap("render_job")
+    result = render(job, tmp, on_frame=on_frame)
+    timings["render_calls"] = float(result.render_seconds)
+    lap("render")
+    people = sequence_ground_truth(bodies, content.camera, _Frames(tmp, MASK_DIR), _Frames(tmp, DEPTH_DIR),
+                                   result.unoccluded_pixels, width=spec.width, height=spec.height)
+    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality), content.camera, people)
+    write_sequence(tmp, seq)
+    write_spec(tmp / "spec.json", spec)
+    lap("ground_truth")
+    if usd:
+        write_usd(tmp / "scene.usdc", job, fps=spec.fps)
+        lap("usd")
+    timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
+    (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
+                                                     "timings_s": timings}, indent=1) + "\n")
+    final = out_root / spec.name
+    if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic
+        trash = out_root / f".trash-{spec.name}-{os.getpid()}"
+        os.replace(final, trash)
+        shutil.rmtree(trash)
+    os.replace(tmp, final)
+    return SequenceResult(final, timings)
+
+
+def write_usd(path: Path, job, *, fps: float) -> None:
+    """``scene.usdc`` of a render job: static scene meshes, animated bodies, the animated camera."""
+    from generator.usd_export import UsdMesh, write_scene_usd
+
+    meshes = [UsdMesh(m.name, np.asarray(m.faces), np.asarray(m.vertices), np.asarray(m.color, dtype=np.float64),
+                      "person" if m.instance_id > 0 else ("terrain" if m.name == "terrain" else "obstacle"))
+              for m in job.meshes]
+    write_scene_usd(path, meshes=meshes, K=job.K, R_cw=job.R_cw, t_cw=job.t_cw, width=job.width,
+                    height=job.height, fps=fps)
+
+
+def is_complete(seq_dir: Path, n_frames: int | None = None) -> bool:
+    """Whether ``seq_dir`` holds every file of a finished sequence (cheap: names and counts only)."""
+    if not seq_dir.is_dir() or not all((seq_dir / f).is_file() for f in SEQUENCE_FILES):
+        return False
+    try:
+        meta = json.loads((seq_dir / "meta.json").read_text())
+        T = int(meta["n_frames"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if n_frames is not None and T != n_frames:
+        return False
+    return all(frame_path(seq_dir, kind, T - 1).is_file() and len(list((seq_dir / kind).iterdir())) == T
+               for kind in (RGB_DIR, MASK_DIR, DEPTH_DIR))

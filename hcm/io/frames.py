@@ -1,0 +1,117 @@
+"""Per-frame image files of a sequence (DESIGN §5): planar depth as OpenEXR, instance masks as uint16 PNG.
+
+    depth/000000.exr   single-part OpenEXR, one float32 channel ``Z``: planar camera depth in metres,
+                       ``inf`` where no surface was hit; ZIP-compressed (lossless)
+    masks/000000.png   16-bit greyscale PNG: 0 background, ``i + 1`` person ``i``
+    rgb/000000.png     8-bit sRGB PNG
+
+Writers go through a temporary name and a rename, so a killed run never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hcm.errors import FormatError
+
+#: File name of frame ``i`` in each per-frame folder.
+FRAME_NAME = "{:06d}"
+DEPTH_DIR, MASK_DIR, RGB_DIR = "depth", "masks", "rgb"
+
+
+def frame_path(seq_dir: str | Path, kind: str, frame: int) -> Path:
+    """``seq_dir/kind/000042.ext`` for ``kind`` in ``depth`` (``.exr``), ``masks``, ``rgb`` (``.png``)."""
+    ext = {DEPTH_DIR: ".exr", MASK_DIR: ".png", RGB_DIR: ".png"}.get(kind)
+    if ext is None:
+        raise ValueError(f"kind: expected one of {DEPTH_DIR!r}, {MASK_DIR!r}, {RGB_DIR!r}, got {kind!r}")
+    return Path(seq_dir) / kind / (FRAME_NAME.format(int(frame)) + ext)
+
+
+def _tmp(path: Path) -> Path:
+    # Keep the extension: the PNG/EXR writers pick the format from it.
+    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+
+
+def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
+    """Write planar depth ``(H, W)`` (float32, metres, ``inf`` = no hit) as a one-channel EXR."""
+    import OpenEXR
+
+    path = Path(path)
+    depth = np.ascontiguousarray(depth, dtype=np.float32)
+    if depth.ndim != 2:
+        raise ValueError(f"depth: expected shape (H, W), got {depth.shape}")
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    tmp = _tmp(path)
+    with OpenEXR.File(header, {"Z": depth}) as f:
+        f.write(str(tmp))
+    os.replace(tmp, path)
+
+
+def read_depth_exr(path: str | Path) -> np.ndarray:
+    """Planar depth ``(H, W)`` float32 from ``depth/*.exr`` (channel ``Z``)."""
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, None, "a depth EXR file", "no such file")
+    try:
+        with OpenEXR.File(str(path)) as f:
+            channels = f.channels()
+            if "Z" not in channels:
+                raise FormatError(path, "Z", "a float32 depth channel 'Z'", f"channels {sorted(channels)}")
+            z = np.array(channels["Z"].pixels)
+    except FormatError:
+        raise
+    except Exception as exc:  # OpenEXR raises its own error types
+        raise FormatError(path, None, "a readable OpenEXR file", f"{type(exc).__name__}: {exc}") from None
+    if z.dtype != np.float32 or z.ndim != 2:
+        raise FormatError(path, "Z", "float32 (H, W)", f"{z.dtype} {z.shape}")
+    return z
+
+
+def write_mask_png(path: str | Path, ids: np.ndarray) -> None:
+    """Write instance ids ``(H, W)`` uint16 as a 16-bit PNG."""
+    from PIL import Image
+
+    path = Path(path)
+    ids = np.asarray(ids)
+    if ids.ndim != 2 or ids.dtype != np.uint16:
+        raise ValueError(f"ids: expected uint16 (H, W), got {ids.dtype} {ids.shape}")
+    tmp = _tmp(path)
+    Image.fromarray(ids).save(tmp)
+    os.replace(tmp, path)
+
+
+def read_mask_png(path: str | Path) -> np.ndarray:
+    """Instance ids ``(H, W)`` uint16 from ``masks/*.png``."""
+    from PIL import Image
+
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, None, "a 16-bit instance-mask PNG", "no such file")
+    try:
+        with Image.open(path) as im:
+            if im.mode not in ("I;16", "I;16B", "I"):
+                raise FormatError(path, None, "a 16-bit greyscale PNG", f"mode {im.mode}")
+            ids = np.array(im)
+    except FormatError:
+        raise
+    except Exception as exc:
+        raise FormatError(path, None, "a readable PNG", f"{type(exc).__name__}: {exc}") from None
+    if ids.min(initial=0) < 0 or ids.max(initial=0) > 65535:
+        raise FormatError(path, None, "ids in 0 … 65535", f"[{ids.min()}, {ids.max()}]")
+    return ids.astype(np.uint16)
+
+
+def read_rgb_png(path: str | Path) -> np.ndarray:
+    """RGB ``(H, W, 3)`` uint8 from ``rgb/*.png``."""
+    from PIL import Image
+
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, None, "an RGB PNG", "no such file")
+    with Image.open(path) as im:
+        return np.array(im.convert("RGB"))

@@ -1,0 +1,282 @@
+"""hcm-check on tiny synthetic datasets: a pristine one passes, each kind of damage fails its check."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from generator.check import CheckReport, check_dataset, pixel_of
+from generator.check_cli import main
+from generator.usd_export import write_scene_usd
+from hcm.body import get_body_model
+from hcm.fixtures import make_sequence
+from hcm.geometry import project_points
+from hcm.io.atomic import write_json, write_npz
+from hcm.io.dataset import write_index, write_sequence
+from hcm.io.frames import frame_path, write_depth_exr, write_mask_png
+from hcm.io.validate import load_npz
+
+W, H, T = 64, 48, 4
+RADIUS = 2.0  # disc radius (px) drawn around each joint
+IN_FRONT = 0.05  # the disc's surface lies this far in front of its joint
+
+
+def _discs(uv: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solo raster of one person: depth (H, W) (inf = empty) of discs around in-image joints."""
+    depth = np.full((H, W), np.inf)
+    rr, cc = np.mgrid[0:H, 0:W]
+    for (u, v), zj in zip(uv, z):
+        if not (zj > 0 and -0.5 <= u < W - 0.5 and -0.5 <= v < H - 0.5):
+            continue
+        disc = (cc - u) ** 2 + (rr - v) ** 2 <= RADIUS**2
+        disc[int(np.floor(v + 0.5)), int(np.floor(u + 0.5))] = True  # the joint's own pixel is always covered
+        depth = np.where(disc, np.minimum(depth, zj - IN_FRONT), depth)
+    return depth, np.isfinite(depth)
+
+
+def _write_sequence(seq_dir: Path, rng: np.random.Generator, heuristic: str) -> None:
+    """A 64×48, 4-frame, 2-person sequence with Anny joints, rasterised masks/depth and labels
+    computed here with plain loops (independently of generator.check)."""
+    seq = make_sequence(rng, seq_dir.name, n_frames=T, n_people=2, width=W, height=H, heuristic="arc")
+    K = np.repeat(seq.camera.K[:1], T, axis=0)
+    if heuristic == "dolly_zoom":
+        K[:, 0, 0] *= np.linspace(1.0, 2.0, T)
+        K[:, 1, 1] *= np.linspace(1.0, 2.0, T)
+    seq.camera.K = K
+    seq.meta["camera"]["heuristic"] = heuristic
+    seq.meta["body_model"] = "anny"
+    body = get_body_model("anny")
+    proj = []
+    for p in seq.people:
+        p.joints_world = body.joints(p.phenotype, p.global_orient, p.body_pose, p.transl)
+        uv, z = project_points(p.joints_world, K[p.frames], seq.camera.R_cw[p.frames], seq.camera.t_cw[p.frames])
+        p.joints_2d, p.keypoints_coco_2d = uv, uv[:, :17]
+        p.joint_visible = np.zeros((len(p.frames), 24), dtype=bool)
+        proj.append((uv, z))
+    for t in range(T):
+        depth, mask = np.full((H, W), np.inf), np.zeros((H, W), dtype=np.uint16)
+        solo = {}
+        for i, p in enumerate(seq.people):
+            if t not in p.frames:
+                continue
+            r = int(np.flatnonzero(p.frames == t)[0])
+            d, cover = _discs(*[a[r] for a in proj[i]])
+            solo[i] = (r, cover.sum())
+            nearer = d < depth
+            depth, mask = np.where(nearer, d, depth), np.where(nearer, i + 1, mask).astype(np.uint16)
+        for i, (r, n_solo) in solo.items():
+            p = seq.people[i]
+            uv, z = proj[i][0][r], proj[i][1][r]
+            for j in range(24):
+                u, v = uv[j]
+                if z[j] > 0 and -0.5 <= u < W - 0.5 and -0.5 <= v < H - 0.5:
+                    px = int(np.floor(v + 0.5)), int(np.floor(u + 0.5))
+                    p.joint_visible[r, j] = mask[px] == i + 1 and depth[px] >= z[j] - 0.25
+            ys, xs = np.nonzero(mask == i + 1)
+            p.bbox[r] = [xs.min() - 0.5, ys.min() - 0.5, xs.max() + 0.5, ys.max() + 0.5] if len(xs) else 0.0
+            p.visible_fraction[r] = len(xs) / n_solo if n_solo else 0.0
+        (seq_dir / "depth").mkdir(parents=True, exist_ok=True)
+        (seq_dir / "masks").mkdir(exist_ok=True)
+        (seq_dir / "rgb").mkdir(exist_ok=True)
+        write_depth_exr(frame_path(seq_dir, "depth", t), depth.astype(np.float32))
+        write_mask_png(frame_path(seq_dir, "masks", t), mask)
+        Image.fromarray(np.full((H, W, 3), 128, dtype=np.uint8)).save(frame_path(seq_dir, "rgb", t))
+    write_sequence(seq_dir, seq)
+    write_scene_usd(seq_dir / "scene.usdc", meshes=[], K=K, R_cw=seq.camera.R_cw, t_cw=seq.camera.t_cw,
+                    width=W, height=H, fps=seq.fps)
+    write_json(seq_dir / "spec.json", {"heuristic": heuristic})
+
+
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("check") / "ds"
+    rng = np.random.default_rng(7)
+    names = {"seq_00000": "orbit", "seq_00001": "dolly_zoom"}
+    for name, heuristic in names.items():
+        _write_sequence(root / name, rng, heuristic)
+    write_index(root, sequences=[{"name": n} for n in names], generator={"name": "test", "version": "0", "config": {}})
+    return root
+
+
+@pytest.fixture
+def dataset(pristine, tmp_path) -> Path:
+    root = tmp_path / "ds"
+    shutil.copytree(pristine, root)
+    return root
+
+
+def _failed(report: CheckReport) -> set[str]:
+    return {f.split(":")[0] for s in report.sequences for f in s.failures}
+
+
+def test_pristine_dataset_passes(pristine, tmp_path, capsys):
+    out = tmp_path / "report.json"
+    assert main([str(pristine), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "TOTAL" in text and "seq_00001" in text and text.strip().endswith("PASS")
+    report = CheckReport.from_dict(json.loads(out.read_text()))
+    assert report.ok and not report.failures and len(report.sequences) == 2
+    total = report.total()
+    # The discs put every visible joint on its own mask, in front of the joint by IN_FRONT.
+    assert total["own_mask_share"].value == 1.0 and total["own_mask_share"].count > 50
+    assert total["depth_agree_share"].value == 1.0
+    assert total["floating_share"].value == 0.0
+    assert total["label_agreement"].value == 1.0
+    assert total["joints_world_error_m"].value < 1e-6
+    assert total["usd_camera_error_px"].value < 1e-3
+    dolly = report.sequences[1].figures["dolly_zoom_focal_ratio"]
+    assert dolly.threshold == 1.5 and dolly.value == pytest.approx(2.0)
+    assert report.to_dict() == CheckReport.from_dict(report.to_dict()).to_dict()
+
+
+def test_stride_and_subset(pristine):
+    report = check_dataset(pristine, stride=3, sequences=["seq_00001"])
+    assert [s.name for s in report.sequences] == ["seq_00001"]
+    assert report.sequences[0].frames_checked == 2 and report.ok
+
+
+def _rewrite_npz(path: Path, **changes) -> None:
+    data = dict(load_npz(path))
+    for key, fn in changes.items():
+        data[key] = fn(data[key])
+    write_npz(path, data, compress=False)
+
+
+def test_shifted_principal_point_fails_projection(dataset):
+    def shift(K):
+        K = K.copy()
+        K[:, 0, 2] += 3.0
+        return K
+
+    _rewrite_npz(dataset / "seq_00000" / "camera.npz", K=shift)
+    assert main([str(dataset)]) == 1
+    report = check_dataset(dataset)
+    fig = report.sequences[0].figures["joints_2d_error_px"]
+    assert fig.value == pytest.approx(3.0, abs=1e-6) and not fig.passed
+    assert "usd_camera_error_px" in _failed(report)  # the USD camera still has the old K
+    assert report.sequences[1].ok
+
+
+def test_flipped_visibility_label_fails(dataset):
+    path = dataset / "seq_00000" / "people.npz"
+    vis = load_npz(path)["p0_joint_visible"]
+    r, j = map(int, np.argwhere(vis)[0])
+
+    def flip(v):
+        v = v.copy()
+        v[r, j] = ~v[r, j]
+        return v
+
+    _rewrite_npz(path, p0_joint_visible=flip)
+    assert main([str(dataset)]) == 1
+    failed = _failed(check_dataset(dataset))
+    assert "label_agreement" in failed and "joints_2d_error_px" not in failed
+
+
+def test_deleted_mask_fails_format(dataset, capsys):
+    frame_path(dataset / "seq_00001", "masks", 2).unlink()
+    assert main([str(dataset)]) == 1
+    assert "masks files missing" in capsys.readouterr().out
+    report = check_dataset(dataset)
+    assert not report.sequences[1].figures["format_problems"].passed and report.sequences[0].ok
+    assert report.failures[0].startswith("seq_00001: format: 1 of 4 masks files missing")
+
+
+def test_constant_K_claimed_as_dolly_zoom_fails(dataset):
+    path = dataset / "seq_00000" / "meta.json"
+    meta = json.loads(path.read_text())
+    meta["camera"]["heuristic"] = "dolly_zoom"
+    write_json(path, meta)
+    assert main([str(dataset)]) == 1
+    assert _failed(check_dataset(dataset)) == {"dolly_zoom_focal_ratio"}
+
+
+def test_varying_K_without_dolly_zoom_fails(dataset):
+    path = dataset / "seq_00001" / "meta.json"
+    meta = json.loads(path.read_text())
+    meta["camera"]["heuristic"] = "orbit"
+    write_json(path, meta)
+    assert _failed(check_dataset(dataset)) == {"intrinsics_drift_px"}
+
+
+def test_corrupt_depth_is_unreadable(dataset, capsys):
+    path = frame_path(dataset / "seq_00000", "depth", 1)
+    path.write_bytes(path.read_bytes()[:40])
+    assert main([str(dataset)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "000001.exr" in err and "Traceback" not in err
+
+
+def test_changed_pose_fails_body_model_check(dataset):
+    _rewrite_npz(dataset / "seq_00001" / "people.npz", p1_body_pose=lambda bp: bp + 0.1)
+    assert _failed(check_dataset(dataset)) == {"joints_world_error_m"}
+
+
+def test_blank_frame_shows_floating_joints(dataset):
+    seq_dir = dataset / "seq_00000"
+    for t in range(T):
+        write_mask_png(frame_path(seq_dir, "masks", t), np.zeros((H, W), dtype=np.uint16))
+        write_depth_exr(frame_path(seq_dir, "depth", t), np.full((H, W), np.inf, dtype=np.float32))
+    report = check_dataset(dataset)
+    assert report.sequences[0].figures["floating_share"].value == 1.0
+    assert {"floating_share", "own_mask_share", "bbox_error_px"} <= _failed(report)
+
+
+def test_mask_id_beyond_people_fails_format(dataset):
+    seq_dir = dataset / "seq_00000"
+    mask = np.zeros((H, W), dtype=np.uint16)
+    mask[0, 0] = 3
+    write_mask_png(frame_path(seq_dir, "masks", 0), mask)
+    report = check_dataset(dataset)
+    assert any("holds id 3" in f for f in report.sequences[0].failures)
+
+
+def test_shifted_bbox_fails(dataset):
+    def shift(b):
+        return b + np.array([1.0, 0.0, 1.0, 0.0])
+
+    _rewrite_npz(dataset / "seq_00000" / "people.npz", p1_bbox=shift)
+    assert _failed(check_dataset(dataset)) == {"bbox_error_px"}
+
+
+def test_bad_input_exits_2(dataset, tmp_path, capsys):
+    assert main([str(tmp_path / "nowhere")]) == 2
+    assert main([str(dataset), "--sequences", "seq_99999"]) == 2
+    assert main([str(dataset), "--stride", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("hcm-check: error:") for line in err)
+
+
+def test_pixel_rule_edges():
+    uv = np.array([[-0.5, 0.0], [W - 0.5, 0.0], [W - 0.51, H - 0.51], [3.0, 4.0], [1.49, 2.51], [2.5, 4.5],
+                   [np.nan, np.nan]])
+    z = np.array([1.0, 1.0, 1.0, -1.0, 2.0, 1.0, -2.0])
+    inside, row, col = pixel_of(uv, z, W, H)
+    assert inside.tolist() == [True, False, True, False, True, True, False]
+    # Ties round up (floor(x + 0.5)), as the generator rounds.
+    assert (row[inside].tolist(), col[inside].tolist()) == ([0, H - 1, 3, 5], [0, W - 1, 1, 3])
+
+
+def test_zero_visible_fraction_with_mask_pixels_fails(dataset):
+    def zero_first(vf):
+        vf = vf.copy()
+        vf[0] = 0.0
+        return vf
+
+    _rewrite_npz(dataset / "seq_00001" / "people.npz", p0_visible_fraction=zero_first)
+    report = check_dataset(dataset)
+    assert _failed(report) == {"visible_fraction_bad"}
+    assert report.sequences[1].figures["visible_fraction_bad"].value == 1.0
+
+
+def test_unlisted_sequence_folder_fails(dataset):
+    shutil.copytree(dataset / "seq_00000", dataset / "seq_00002")
+    report = check_dataset(dataset)
+    assert not report.ok and [s.ok for s in report.sequences] == [True, True]
+    assert report.failures == ["dataset: index.json does not list 1 sequence folder(s): seq_00002, ..."]
+    assert main([str(dataset)]) == 1

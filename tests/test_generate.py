@@ -1,0 +1,150 @@
+"""End to end: ``hcm-generate`` on tiny sequences (160×90, 8 frames, preview), then ``hcm-check`` and
+independent pixel checks of the ground truth against Blender's masks and depth."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generator.check import check_dataset
+from hcm.body import get_body_model
+from hcm.geometry import project_points
+from hcm.io.dataset import Dataset
+from hcm.io.frames import frame_path, read_depth_exr, read_mask_png
+
+TINY = ["--frames", "8", "--resolution", "160x90", "--quality", "preview", "--people", "1-3", "--quiet"]
+
+
+def generate(out: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), *TINY, *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("gen") / "ds"
+    r = generate(out, "--n", "3", "--seed", "0", "--workers", "2")
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def test_generated_dataset_passes_hcm_check(dataset):
+    report = check_dataset(dataset)
+    assert report.ok, "\n".join(report.failures[:20])
+    r = subprocess.run([sys.executable, "-m", "generator.check_cli", str(dataset)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    ds = Dataset(dataset)
+    assert len(ds.sequence_names) == 3
+    for f in ("DATASHEET.md", "contact_sheet.png"):
+        assert (dataset / f).is_file()
+    for name in ds.sequence_names:
+        for f in ("spec.json", "scene.usdc", "camera_tum.txt", "meta.json"):
+            assert (dataset / name / f).is_file()
+
+
+def test_visible_joints_land_on_their_mask_and_depth_agrees(dataset):
+    ds = Dataset(dataset)
+    on_mask = total = depth_ok = 0
+    for name in ds.sequence_names:
+        seq = ds.sequence(name)
+        for t in range(seq.n_frames):
+            mask = read_mask_png(frame_path(dataset / name, "masks", t))
+            depth = read_depth_exr(frame_path(dataset / name, "depth", t))
+            for p in seq.people:
+                uv, z = project_points(p.joints_world[t:t + 1], seq.camera.K[t:t + 1], seq.camera.R_cw[t:t + 1],
+                                       seq.camera.t_cw[t:t + 1])
+                vis = p.joint_visible[t]
+                cols = np.floor(uv[0, vis, 0] + 0.5).astype(int)
+                rows = np.floor(uv[0, vis, 1] + 0.5).astype(int)
+                total += int(vis.sum())
+                on_mask += int((mask[rows, cols] == p.index + 1).sum())
+                depth_ok += int((np.abs(depth[rows, cols] - z[0, vis]) <= 0.25).sum())
+    assert total > 50
+    assert on_mask / total >= 0.98 and depth_ok / total >= 0.98
+
+
+def test_mesh_surface_agrees_with_rendered_depth_and_mask(dataset):
+    """Independent of the labels: the person's own mesh, projected with the stored camera, must sit where
+    Blender drew it. Vertices whose projected depth matches the rendered depth at their pixel (the visible
+    surface) must carry the person's id, and most of the person's mask pixels must be hit by its vertices."""
+    body = get_body_model("anny")
+    ds = Dataset(dataset)
+    agree = n_vis = 0
+    for name in ds.sequence_names:
+        seq = ds.sequence(name)
+        for t in (0, seq.n_frames - 1):
+            mask = read_mask_png(frame_path(dataset / name, "masks", t))
+            depth = read_depth_exr(frame_path(dataset / name, "depth", t))
+            H, W = mask.shape
+            for p in seq.people:
+                v = body.vertices(p.phenotype, p.global_orient[t:t + 1], p.body_pose[t:t + 1], p.transl[t:t + 1])
+                uv, z = project_points(v, seq.camera.K[t:t + 1], seq.camera.R_cw[t:t + 1], seq.camera.t_cw[t:t + 1])
+                u, w, z = uv[0, :, 0], uv[0, :, 1], z[0]
+                inside = (z > 0) & (u >= -0.5) & (u < W - 0.5) & (w >= -0.5) & (w < H - 0.5)
+                c = np.floor(u[inside] + 0.5).astype(int)
+                r = np.floor(w[inside] + 0.5).astype(int)
+                surface = np.abs(depth[r, c] - z[inside]) < 0.02
+                n_vis += int(surface.sum())
+                agree += int((mask[r, c][surface] == p.index + 1).sum())
+    assert n_vis > 200
+    assert agree / n_vis >= 0.98
+
+
+def test_same_seed_gives_identical_ground_truth_and_from_spec_rerenders_it(dataset, tmp_path):
+    again = tmp_path / "again"
+    r = generate(again, "--n", "1", "--seed", "0")
+    assert r.returncode == 0, r.stderr[-3000:]
+    for f in ("camera.npz", "people.npz", "spec.json"):
+        assert (again / "seq_00000" / f).read_bytes() == (dataset / "seq_00000" / f).read_bytes(), f
+    other = tmp_path / "from_spec"
+    r = subprocess.run([sys.executable, "-m", "generator.cli", "--from-spec", str(dataset / "seq_00000" / "spec.json"),
+                        "--out", str(other), "--quality", "preview", "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for f in ("camera.npz", "people.npz", "spec.json", "masks/000003.png"):
+        assert (other / "seq_00000" / f).read_bytes() == (dataset / "seq_00000" / f).read_bytes(), f
+
+
+def test_killed_run_resumes_to_a_complete_valid_dataset(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "generator.cli", "--out", str(out), *TINY, "--n", "3", "--seed", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    # Kill it while a sequence is being written (a temporary folder exists).
+    while time.time() < deadline and proc.poll() is None:
+        if out.is_dir() and any(p.name.startswith(".tmp-") for p in out.iterdir()):
+            time.sleep(1.0)
+            break
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = sorted(p.name for p in out.iterdir() if p.name.startswith("seq_"))
+    assert len(finished) < 3, "the run finished before it could be killed"
+    r = generate(out, "--n", "3", "--seed", "1")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert not [p for p in out.iterdir() if p.name.startswith((".tmp-", ".trash-"))]
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
+    assert len(Dataset(out).sequence_names) == 3
+    # A rerun of a complete dataset does nothing.
+    r = generate(out, "--n", "3", "--seed", "1")
+    assert r.returncode == 0 and "0 sequences to make" in r.stdout
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path):
+    r = generate(tmp_path / "x", "--n", "1", "--resolution", "wide")
+    assert r.returncode == 2 and "--resolution" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(tmp_path / "y"), "--from-spec",
+                        str(tmp_path / "missing.json")], capture_output=True, text=True)
+    assert r.returncode == 2 and "missing.json" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_rerun_with_other_settings_is_refused(dataset):
+    r = generate(dataset, "--n", "3", "--seed", "5")
+    assert r.returncode == 2 and "seed" in r.stderr

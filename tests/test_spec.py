@@ -1,0 +1,111 @@
+"""The sequence spec (generator/spec.py): seeding, JSON round trip, rebuilding, and the constraints the
+issue asks of every drawn sequence (clearance, camera above the terrain, dolly zoom)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from generator.cameras import HEURISTICS, camera_from_dict
+from generator.cameras.dolly_zoom import image_height
+from generator.placement import ProceduralMotions, min_pair_distance, place_people
+from generator.scenes import Scene
+from generator.spec import (
+    GeneratorConfig, make_spec, read_spec, realize, sequence_seed, stage_rng, write_spec,
+)
+from hcm.body import get_body_model
+from hcm.errors import FormatError, HCMInputError
+from hcm.geometry import camera_centers
+
+SMALL = dict(n_frames=24, width=160, height=90, people=(1, 3))
+
+
+def test_sequence_seed_is_stable_across_runs_and_versions():
+    # Fixed values: a change here silently changes every published dataset.
+    assert sequence_seed(0, 0) == sequence_seed(0, 0)
+    assert len({sequence_seed(s, i) for s in range(3) for i in range(50)}) == 150
+    assert 0 <= sequence_seed(7, 3) < 2**63
+    assert sequence_seed(0, 0) == 211139045243467678
+
+
+def test_same_config_and_index_give_the_same_spec_bytes():
+    config = GeneratorConfig(seed=3, **SMALL)
+    a, b = make_spec(config, 1), make_spec(config, 1)
+    assert a.to_json() == b.to_json()
+    assert make_spec(config, 2).to_json() != a.to_json()
+    assert make_spec(GeneratorConfig(seed=4, **SMALL), 1).to_json() != a.to_json()
+
+
+def test_spec_round_trips_through_json(tmp_path):
+    spec = make_spec(GeneratorConfig(seed=1, **SMALL), 0)
+    write_spec(tmp_path / "spec.json", spec)
+    back = read_spec(tmp_path / "spec.json")
+    assert back.to_json() == spec.to_json()
+    assert json.loads(spec.to_json())["schema"] == "hcm-spec/1"
+
+
+def test_realize_rebuilds_exactly_what_placement_placed():
+    config = GeneratorConfig(seed=5, **SMALL)
+    spec = make_spec(config, 0)
+    attempt = spec.attempts[-1]["attempt"]
+    scene = Scene.from_dict(spec.scene)
+    rng = stage_rng(spec.seed, attempt, "people")
+    n_people = int(rng.integers(config.people[0], config.people[1] + 1))  # as make_spec draws it
+    assert n_people == len(spec.people)
+    placement = place_people(scene, ProceduralMotions(n_frames=config.n_frames), rng, n_people=n_people,
+                             clearance=0.6)
+    content = realize(spec)
+    for placed, person in zip(placement.people, content.people):
+        assert np.array_equal(placed.transl, person.transl)
+        assert np.array_equal(placed.global_orient, person.global_orient)
+        assert np.array_equal(placed.body_pose, person.body_pose)
+    assert content.camera.n_frames == config.n_frames
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_drawn_sequences_keep_clearance_and_cameras_above_the_terrain(seed):
+    config = GeneratorConfig(seed=seed, n_frames=30, width=320, height=180, people=(2, 4))
+    content = realize(make_spec(config, 0))
+    body = get_body_model("anny")
+    joints = [body.joints(p.phenotype, p.global_orient, p.body_pose, p.transl) for p in content.people]
+    for i in range(len(joints)):
+        for j in range(i):
+            assert min_pair_distance(joints[i][None, ..., :2], joints[j][..., :2]).min() >= 0.6 - 1e-9
+    centres = camera_centers(content.camera.R_cw, content.camera.t_cw)
+    ground = content.scene.terrain_height(centres[:, :2])
+    assert np.all(centres[:, 2] > ground + 0.25)
+
+
+def test_dolly_zoom_sequences_change_focal_and_hold_the_image_height():
+    config = GeneratorConfig(seed=0, n_frames=60, width=320, height=180, camera="dolly_zoom", people=(1, 2))
+    spec = make_spec(config, 0)
+    content = realize(spec)
+    f = content.camera.K[:, 0, 0]
+    assert f.max() / f.min() >= 1.5
+    cam = camera_from_dict(spec.camera)
+    p = content.people[cam.person]
+    joints = get_body_model("anny").joints(p.phenotype, p.global_orient, p.body_pose, p.transl)
+    h = image_height(content.camera, joints)
+    assert np.all(np.abs(h / np.median(h) - 1.0) <= 0.05)
+    # Only the dolly zoom changes K; the other heuristics keep it fixed.
+    assert [k for k, cls in HEURISTICS.items() if cls.ZOOMS] == ["dolly_zoom"]
+
+
+def test_bad_config_and_bad_spec_are_refused(tmp_path):
+    with pytest.raises(HCMInputError, match="--people"):
+        GeneratorConfig(people=(3, 2))
+    with pytest.raises(HCMInputError, match="--camera"):
+        GeneratorConfig(camera="drone")
+    with pytest.raises(HCMInputError, match="--motions"):
+        GeneratorConfig(motions=str(tmp_path / "nowhere"))
+    bad = tmp_path / "spec.json"
+    bad.write_text('{"schema": "hcm-spec/0"}')
+    with pytest.raises(FormatError, match="schema"):
+        read_spec(bad)
+    spec = make_spec(GeneratorConfig(seed=0, **SMALL), 0).to_dict()
+    del spec["camera"]
+    bad.write_text(json.dumps(spec))
+    with pytest.raises(FormatError, match="camera"):
+        read_spec(bad)
