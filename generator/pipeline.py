@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from generator.scenes import Lighting
 from generator.groundtruth import BodyTrack, sequence_ground_truth, terrain_contacts
 from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
 from hcm.body import get_body_model
@@ -36,6 +37,9 @@ SEQUENCE_FILES = ("meta.json", "camera.npz", "people.npz", "camera_tum.txt", "sp
 #: Texture sizes (pixels) of the ground and obstacle materials and of a person's body.
 MATERIAL_TEXTURE_SIZE = 512
 BODY_TEXTURE_SIZE = 1024
+#: Light of user scenes, which bring none: a sun 50° high and a pale sky.
+DEFAULT_LIGHTING = Lighting(sun_direction=(0.45, 0.3, 0.84), sun_intensity=3.0, sun_color=(1.0, 0.96, 0.9),
+                            sky_zenith_color=(0.35, 0.5, 0.8), sky_horizon_color=(0.75, 0.8, 0.88), sky_intensity=1.0)
 
 
 @dataclass
@@ -75,14 +79,19 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
     spec = content.spec
     textures: dict[str, np.ndarray] = {}
     meshes = []
-    for m in scene_meshes(content.scene):
-        key = None
-        if m.material is not None:
-            key = "mat_" + _material_key(m.material)
-            if key not in textures:
-                textures[key] = paint_material(m.material, size=MATERIAL_TEXTURE_SIZE)
-        color = tuple(m.material.base_color) if m.material is not None else (0.6, 0.6, 0.6)
-        meshes.append(RenderMesh(m.name, m.faces, m.vertices, color=color, instance_id=0, uv=m.uv, texture=key))
+    if content.scene.family == "user":  # meshes of the user's file, in their own colours
+        for k, m in enumerate(content.scene.render_meshes()):
+            meshes.append(RenderMesh(f"{m.role}_{k:03d}", m.faces, m.vertices, color=tuple(m.color), instance_id=0))
+    else:
+        for m in scene_meshes(content.scene):
+            key = None
+            if m.material is not None:
+                key = "mat_" + _material_key(m.material)
+                if key not in textures:
+                    textures[key] = paint_material(m.material, size=MATERIAL_TEXTURE_SIZE)
+            color = tuple(m.material.base_color) if m.material is not None else (0.6, 0.6, 0.6)
+            meshes.append(RenderMesh(m.name, m.faces, m.vertices, color=color, instance_id=0, uv=m.uv,
+                                     texture=key))
     model = get_body_model(spec.body_model)
     uv = body_uv(model)
     for i, (p, b) in enumerate(zip(content.people, bodies)):
@@ -91,9 +100,10 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
         meshes.append(RenderMesh(key, model.faces, b.vertices, color=tuple(p.spec.look.skin),
                                  instance_id=i + 1, uv=uv, texture=key))
     cam = content.camera
+    lighting = getattr(content.scene, "lighting", None) or DEFAULT_LIGHTING
     return RenderJob(spec.width, spec.height, cam.K, cam.R_cw, cam.t_cw, meshes,
-                     world_color=tuple(content.scene.lighting.sky_horizon_color), textures=textures,
-                     lighting=content.scene.lighting, quality=quality, samples=samples, denoise=denoise)
+                     world_color=tuple(lighting.sky_horizon_color), textures=textures, lighting=lighting,
+                     quality=quality, samples=samples, denoise=denoise)
 
 
 class _Frames:
@@ -153,6 +163,8 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     lap("render_job")
     result = render(job, tmp, on_frame=on_frame)
     timings["render_calls"] = float(result.render_seconds)
+    timings.update(rgb_pass=float(result.rgb_seconds), id_pass=float(result.id_seconds),
+                   solo_passes=float(result.solo_seconds))
     lap("render")
     people = sequence_ground_truth(bodies, content.camera, _Frames(tmp, MASK_DIR), _Frames(tmp, DEPTH_DIR),
                                    result.unoccluded_pixels, width=spec.width, height=spec.height)
@@ -180,7 +192,8 @@ def write_usd(path: Path, job, *, fps: float) -> None:
     from generator.usd_export import UsdMesh, write_scene_usd
 
     meshes = [UsdMesh(m.name, np.asarray(m.faces), np.asarray(m.vertices), np.asarray(m.color, dtype=np.float64),
-                      "person" if m.instance_id > 0 else ("terrain" if m.name == "terrain" else "obstacle"))
+                      "person" if m.instance_id > 0 else ("terrain" if m.name == "terrain" or m.name.startswith("ground_")
+                                                  else "obstacle"))
               for m in job.meshes]
     write_scene_usd(path, meshes=meshes, K=job.K, R_cw=job.R_cw, t_cw=job.t_cw, width=job.width,
                     height=job.height, fps=fps)

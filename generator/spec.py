@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, fields
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,8 @@ _STREAMS = {"scene": 1, "people": 2, "looks": 3, "camera": 4}
 #: Least horizontal distance between any two people's joints at any frame (the paper's appendix).
 PERSON_CLEARANCE = 0.6
 QUALITIES = ("auto", "final", "preview")
+#: File types a ``--scenes`` entry may name instead of a family (navigable areas: meshes ``NavArea*``).
+USER_SCENE_SUFFIXES = (".usd", ".usda", ".usdc", ".blend")
 
 
 def sequence_seed(dataset_seed: int, index: int) -> int:
@@ -55,6 +58,28 @@ def sequence_seed(dataset_seed: int, index: int) -> int:
 def stage_rng(seed: int, attempt: int, stage: str) -> np.random.Generator:
     """The generator of one stage (``scene``, ``people``, ``looks``, ``camera``) of one attempt."""
     return np.random.default_rng([int(seed), int(attempt), _STREAMS[stage]])
+
+
+def is_user_scene_path(entry: str) -> bool:
+    """Whether a ``--scenes`` entry names a user scene file (rather than a procedural family)."""
+    return Path(entry).suffix.lower() in USER_SCENE_SUFFIXES and Path(entry).is_file()
+
+
+@lru_cache(maxsize=8)
+def _user_scene(path: str):
+    from generator.scenes.user import load_user_scene
+
+    return load_user_scene(path)
+
+
+def scene_from_dict(d: dict[str, Any]):
+    """A procedural :class:`~generator.scenes.Scene` or a :class:`~generator.scenes.user.UserScene`
+    (reloaded from its file, which must be unchanged) from the spec's ``scene``."""
+    if isinstance(d, dict) and d.get("family") == "user":
+        from generator.scenes.user import UserScene
+
+        return UserScene.from_dict(d)
+    return Scene.from_dict(d)
 
 
 def sequence_name(index: int) -> str:
@@ -99,9 +124,10 @@ class GeneratorConfig:
         lo, hi = self.people
         if not (isinstance(lo, int) and isinstance(hi, int) and 1 <= lo <= hi <= 8):
             raise bad("people", "a range LO-HI with 1 <= LO <= HI <= 8")
-        unknown = [s for s in self.scenes if s not in SCENE_FAMILIES]
+        unknown = [s for s in self.scenes if s not in SCENE_FAMILIES and not is_user_scene_path(s)]
         if not self.scenes or unknown:
-            raise bad("scenes", "scene families among " + ", ".join(SCENE_FAMILIES))
+            raise bad("scenes", "scene families among " + ", ".join(SCENE_FAMILIES) + " or scene files ("
+                      + ", ".join(USER_SCENE_SUFFIXES) + ") that exist")
         if self.quality not in QUALITIES:
             raise bad("quality", "one of " + ", ".join(QUALITIES))
         if not isinstance(self.samples, int) or not 1 <= self.samples <= 4096:
@@ -251,7 +277,7 @@ def rebuild_motion(desc: dict[str, Any], rest_joints: np.ndarray):
 def _draw(config: GeneratorConfig, seed: int, attempt: int, source) -> tuple[dict, list, dict, int, dict]:
     rng = stage_rng(seed, attempt, "scene")
     family = config.scenes[int(rng.integers(len(config.scenes)))]
-    scene = sample_scene(family, rng)
+    scene = _user_scene(str(Path(family).resolve())) if is_user_scene_path(family) else sample_scene(family, rng)
     rng = stage_rng(seed, attempt, "people")
     lo, hi = config.people
     n_people = int(rng.integers(lo, hi + 1))
@@ -318,14 +344,14 @@ class SequenceContent:
     """The arrays a spec stands for."""
 
     spec: SequenceSpec
-    scene: Scene
+    scene: Any  # Scene or UserScene
     people: list[PersonContent]
     camera: CameraTrack
 
 
 def realize(spec: SequenceSpec) -> SequenceContent:
     """Rebuild the scene, the placed motions and the camera track of ``spec`` (deterministic)."""
-    scene = Scene.from_dict(spec.scene)
+    scene = scene_from_dict(spec.scene)
     body = get_body_model(spec.body_model)
     people = []
     for p in spec.people:

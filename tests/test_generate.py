@@ -148,3 +148,42 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
 def test_rerun_with_other_settings_is_refused(dataset):
     r = generate(dataset, "--n", "3", "--seed", "5")
     assert r.returncode == 2 and "seed" in r.stderr
+
+
+def _user_scene(path: Path) -> None:
+    """A 30 m ground, a 20 m navigable square on it and a 2 m block, as a user would model them."""
+    from pxr import Gf, Usd, UsdGeom, Vt
+
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+
+    def quad(name, half, z, color):
+        m = UsdGeom.Mesh.Define(stage, f"/World/{name}")
+        m.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(x, y, z) for x, y in
+                                          ((-half, -half), (half, -half), (half, half), (-half, half))]))
+        m.CreateFaceVertexCountsAttr([4])
+        m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+        m.CreateDisplayColorAttr([Gf.Vec3f(*color)])
+
+    quad("Ground", 15.0, 0.0, (0.4, 0.45, 0.35))
+    quad("NavArea", 10.0, 0.0, (1, 1, 1))
+    box = UsdGeom.Mesh.Define(stage, "/World/Block")
+    pts = [Gf.Vec3f(x, y, z) for z in (0.0, 2.0) for x, y in ((2, 2), (4, 2), (4, 4), (2, 4))]
+    box.CreatePointsAttr(Vt.Vec3fArray(pts))
+    box.CreateFaceVertexCountsAttr([4] * 6)
+    box.CreateFaceVertexIndicesAttr([0, 3, 2, 1, 4, 5, 6, 7, 0, 1, 5, 4, 1, 2, 6, 5, 2, 3, 7, 6, 3, 0, 4, 7])
+    box.CreateDisplayColorAttr([Gf.Vec3f(0.7, 0.3, 0.2)])
+    stage.GetRootLayer().Save()
+
+
+def test_a_user_usd_scene_generates_and_checks(tmp_path):
+    scene = tmp_path / "yard.usda"
+    _user_scene(scene)
+    out = tmp_path / "user"
+    r = generate(out, "--n", "1", "--scenes", str(scene), "--people", "1-2", "--camera", "static")
+    assert r.returncode == 0, r.stderr[-3000:]
+    meta = Dataset(out).sequence("seq_00000").meta
+    assert meta["scene_family"] == "user" and meta["scene"].startswith("user/yard/")
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
