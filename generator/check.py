@@ -32,6 +32,7 @@ MAX_JOINTS_WORLD_ERROR = 1e-6  # m
 MAX_INTRINSICS_DRIFT = 1e-6  # px
 MIN_DOLLY_FOCAL_RATIO = 1.5
 MAX_USD_CAMERA_ERROR = 1e-3  # px
+MIN_CAMERA_ABOVE_TERRAIN = 0.0  # m: no camera centre below the ground under it
 
 
 @dataclass
@@ -122,6 +123,8 @@ class CheckReport:
                 value = sum(f.value * f.count for f in vals) / max(1, sum(f.count for f in vals))
             elif first.kind == "count":
                 value = float(sum(f.value for f in vals))
+            elif first.kind == "min":
+                value = min(f.value for f in vals)
             else:
                 value = max(f.value for f in vals)
             # A threshold that differs between sequences (e.g. dolly zoom only) is not pooled.
@@ -153,6 +156,8 @@ def _max(values: list[float], threshold: float | None) -> Figure:
                   count=len(values))
 
 
+# The rules below re-implement generator/groundtruth.py on purpose: a checker that imported the code it
+# checks would prove nothing. tests/test_check.py keeps the shared tolerance equal.
 def pixel_of(uv: np.ndarray, z: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """In-image flags and pixel rows/columns ``(...)`` of 2D points ``uv (..., 2)`` with depth ``z (...)``.
 
@@ -254,6 +259,24 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
         uv_usd = np.stack([(ndc[:, 0] + 1) / 2 * W - 0.5, (1 - ndc[:, 1]) / 2 * H - 0.5], axis=-1)
         err = max(err, float(np.max(np.abs(uv_usd - uv[0]))))
     return err
+
+
+def _camera_above_terrain(seq_dir: Path, seq: SequenceGT) -> Figure:
+    """Least height ``(m)`` of the camera centres over the terrain of the sequence's scene (from
+    ``spec.json``; no figure without it)."""
+    spec_path = seq_dir / "spec.json"
+    if not spec_path.is_file():
+        return Figure(None, MIN_CAMERA_ABOVE_TERRAIN, ">=", "min", 0)
+    from generator.spec import scene_from_dict
+    from hcm.io.validate import load_json
+
+    spec = load_json(spec_path)
+    if not isinstance(spec, dict) or not isinstance(spec.get("scene"), dict):
+        raise FormatError(spec_path, "scene", "the sequence's scene (a sequence spec)", repr(spec)[:60])
+    scene = scene_from_dict(spec["scene"])
+    centres = seq.camera.centers
+    above = centres[:, 2] - np.asarray(scene.terrain_height(centres[:, :2]))
+    return Figure(float(above.min()), MIN_CAMERA_ABOVE_TERRAIN, ">=", "min", len(centres))
 
 
 def _check_intrinsics(seq: SequenceGT, figures: dict[str, Figure]) -> None:
@@ -375,6 +398,7 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
     figs["visible_fraction_bad"] = Figure(float(n_vf_bad), 0.0, "<=", "count", len(bbox_err))
     _check_joints(seq, figs, failures)
     _check_intrinsics(seq, figs)
+    figs["camera_above_terrain_m"] = _camera_above_terrain(seq_dir, seq)
     for name, fig in figs.items():
         if not fig.passed and name != "format_problems":
             failures.append(f"{name}: {fig.value:.6g}, expected {fig.relation} {fig.threshold:g}")

@@ -23,6 +23,7 @@ COLUMNS = {
     "intrinsics_drift_px": "K drift",
     "dolly_zoom_focal_ratio": "f max/min",
     "usd_camera_error_px": "usd px",
+    "camera_above_terrain_m": "cam above m",
 }
 
 

@@ -3,7 +3,7 @@
 Both are rebuilt from the complete sequences in the folder whenever ``hcm-generate`` finishes; the
 numbers come from the sequences' own files, nothing is typed in by hand.
 
-    python -m generator.datasheet DATASET        # rebuild both
+    python -m generator.datasheet DATASET [--sheet docs/img/contact_sheet.png]   # rebuild both
 """
 
 from __future__ import annotations
@@ -121,6 +121,21 @@ def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width:
     return sheet
 
 
+def diverse(metas: list[dict], n: int) -> list[dict]:
+    """Up to ``n`` sequences, greedily new scene families and camera heuristics first."""
+    chosen: list[dict] = []
+    seen_family: set[str] = set()
+    seen_camera: set[str] = set()
+    rest = list(metas)
+    while rest and len(chosen) < n:
+        best = max(rest, key=lambda m: (m["scene_family"] not in seen_family) + (m["camera"]["heuristic"] not in seen_camera))
+        rest.remove(best)
+        chosen.append(best)
+        seen_family.add(best["scene_family"])
+        seen_camera.add(best["camera"]["heuristic"])
+    return chosen
+
+
 def write_datasheet(out: Path, config, metas: list[dict]) -> None:
     from PIL import Image
 
@@ -135,14 +150,30 @@ def main(argv: list[str] | None = None) -> int:
     from generator.spec import GeneratorConfig
     from hcm.io.dataset import read_index
 
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m generator.datasheet DATASET", file=sys.stderr)
+    import argparse
+
+    from PIL import Image
+
+    from hcm.errors import HCMInputError
+    from hcm.io.validate import load_json
+
+    ap = argparse.ArgumentParser(prog="python -m generator.datasheet", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dataset")
+    ap.add_argument("--sheet", help="also write a sheet of 12 sequences of varied scenes and cameras here")
+    args = ap.parse_args(argv)
+    out = Path(args.dataset)
+    try:
+        index = read_index(out)
+        write_dataset_files(out, GeneratorConfig.from_dict(index["generator"]["config"]))
+        print(f"wrote {out / 'DATASHEET.md'} and {out / 'contact_sheet.png'}")
+        if args.sheet:
+            metas = [load_json(out / s["name"] / "meta.json") for s in index["sequences"]]
+            Image.fromarray(contact_sheet(out, diverse(metas, 12), columns=4, tile_width=400)).save(args.sheet)
+            print(f"wrote {args.sheet}")
+    except HCMInputError as e:
+        print(f"datasheet: {e}", file=sys.stderr)
         return 2
-    out = Path(argv[0])
-    index = read_index(out)
-    write_dataset_files(out, GeneratorConfig.from_dict(index["generator"]["config"]))
-    print(f"wrote {out / 'DATASHEET.md'} and {out / 'contact_sheet.png'}")
     return 0
 
 

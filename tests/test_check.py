@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from generator.scenes import Lighting, Material, NavGrid, Scene, Terrain
 from PIL import Image
 
 from generator.check import CheckReport, check_dataset, pixel_of
@@ -89,7 +91,11 @@ def _write_sequence(seq_dir: Path, rng: np.random.Generator, heuristic: str) -> 
     write_sequence(seq_dir, seq)
     write_scene_usd(seq_dir / "scene.usdc", meshes=[], K=K, R_cw=seq.camera.R_cw, t_cw=seq.camera.t_cw,
                     width=W, height=H, fps=seq.fps)
-    write_json(seq_dir / "spec.json", {"heuristic": heuristic})
+    # hcm-check reads only the scene of the spec (the terrain under the camera): ground 100 m down.
+    scene = Scene("flat", "plaza", (-50.0, -50.0, 50.0, 50.0), Terrain(base=-100.0), Material("asphalt", (0.3,) * 3,
+                  (0.4,) * 3, 1.0, 0.5, 0), [], Lighting((0, 0, 1.0), 1.0, (1,) * 3, (1,) * 3, (1,) * 3, 1.0),
+                  NavGrid((-50.0, -50.0), 1.0, np.ones((2, 2), bool)))
+    write_json(seq_dir / "spec.json", {"schema": "hcm-spec/1", "heuristic": heuristic, "scene": scene.to_dict()})
 
 
 @pytest.fixture(scope="module")
@@ -280,3 +286,11 @@ def test_unlisted_sequence_folder_fails(dataset):
     assert not report.ok and [s.ok for s in report.sequences] == [True, True]
     assert report.failures == ["dataset: index.json does not list 1 sequence folder(s): seq_00002, ..."]
     assert main([str(dataset)]) == 1
+
+
+def test_checker_and_generator_use_the_same_visibility_tolerance():
+    # hcm-check re-implements the visibility rule on purpose (a checker that imports what it checks
+    # proves nothing), so the one shared constant must agree.
+    from generator import check, groundtruth
+
+    assert check.BODY_TOLERANCE == groundtruth.BODY_THICKNESS

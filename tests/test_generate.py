@@ -187,3 +187,20 @@ def test_a_user_usd_scene_generates_and_checks(tmp_path):
     assert meta["scene_family"] == "user" and meta["scene"].startswith("user/yard/")
     report = check_dataset(out)
     assert report.ok, "\n".join(report.failures[:20])
+
+
+def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
+    import json
+    import shutil
+
+    from generator.check import check_sequence
+
+    seq = tmp_path / "seq_00000"
+    shutil.copytree(dataset / "seq_00000", seq)
+    assert check_sequence(seq).figures["camera_above_terrain_m"].passed
+    spec = json.loads((seq / "spec.json").read_text())
+    spec["scene"]["terrain"]["base"] = 50.0  # the ground now lies 50 m higher: every camera is under it
+    (seq / "spec.json").write_text(json.dumps(spec))
+    result = check_sequence(seq)
+    assert not result.figures["camera_above_terrain_m"].passed
+    assert any("camera_above_terrain_m" in f for f in result.failures)

@@ -4,6 +4,7 @@ issue asks of every drawn sequence (clearance, camera above the terrain, dolly z
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -109,3 +110,30 @@ def test_bad_config_and_bad_spec_are_refused(tmp_path):
     bad.write_text(json.dumps(spec))
     with pytest.raises(FormatError, match="camera"):
         read_spec(bad)
+
+
+def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path):
+    from hcm.motion import save_motion
+    from hcm.motion.procedural import sample
+
+    folder = tmp_path / "motions"
+    folder.mkdir()
+    kept = 0
+    for seed in range(12):
+        m = sample("walk_curved", np.random.default_rng(seed), n_frames=60, fps=30.0)
+        save_motion(folder / f"clip_{seed}.npz", m)
+        kept += m.split == "test"
+    assert kept > 0
+    config = GeneratorConfig(seed=0, motions=str(folder), **SMALL)
+    spec = make_spec(config, 0)
+    for p in spec.people:
+        src = p.motion_source
+        assert src["kind"] == "file" and Path(src["path"]).parent == folder.resolve()
+        assert 0 <= src["start"] <= 60 - SMALL["n_frames"]
+    content = realize(spec)
+    assert content.people[0].transl.shape == (SMALL["n_frames"], 3)
+    # A motion file edited after the spec was made is refused, naming the file.
+    path = Path(spec.people[0].motion_source["path"])
+    path.write_bytes(path.read_bytes() + b"\0")
+    with pytest.raises(HCMInputError, match=path.name):
+        realize(spec)
