@@ -242,7 +242,8 @@ def _new_image(bpy, name: str, pixels: np.ndarray):  # pragma: no cover - bpy
     rgba = np.ones((h, w, 4), dtype=np.float32)
     rgba[..., :3] = pixels[::-1] / np.float32(255.0)  # Blender's rows go bottom-up
     img.pixels.foreach_set(rgba.ravel())
-    img.pack()  # held inside the .blend, no file on disk
+    # Not packed: packing PNG-encodes the image (a third of a second each); a generated image keeps
+    # its pixels in memory for the whole render, which is all this process needs.
     return img
 
 
@@ -387,6 +388,7 @@ def _set_id_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
     settings.media_type = "MULTI_LAYER_IMAGE"
     settings.file_format = "OPEN_EXR_MULTILAYER"
     settings.color_depth = "32"
+    settings.exr_codec = "NONE"  # a temporary file read back at once: compression only costs time
 
 
 def _setup_cycles(scene, job: RenderJob) -> tuple[str, bool]:  # pragma: no cover - bpy
