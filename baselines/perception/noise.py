@@ -1,0 +1,90 @@
+"""Noise presets of the simulated detectors: ``low < paper < high``.
+
+``paper`` is calibrated so that the direct baseline lands near the paper's initialisation row
+(HybrIK + DROID-SLAM: PA-MPJPE ≈ 67.6 mm, ACCEL ≈ 54 mm/frame², ATE ≈ 156 mm); see docs/perception.md.
+Angles in radians, lengths in metres, pixel figures in pixels, ``*_rel`` relative to the box height.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+from hcm.errors import HCMInputError
+
+
+@dataclass(frozen=True)
+class NoisePreset:
+    name: str
+    # 2D keypoints (ViTPose-like)
+    kp_rel: float = 0.02            # std of a visible joint, times the box height
+    kp_floor_px: float = 1.0        # std floor, pixels, grows as ref_box_px / box height for small people
+    kp_ref_box_px: float = 60.0
+    kp_occluded_gain: float = 3.0   # std multiplier for an occluded joint
+    kp_vis_gain: float = 2.0        # std multiplier grows by this times (1 - visible fraction)
+    kp_outlier_p: float = 0.02      # chance of a gross error (anywhere in the box)
+    kp_drop_occluded_p: float = 0.3  # chance an occluded joint is not reported at all
+    # 3D bodies (HybrIK-like), camera frame
+    pose_lowpass: float = 0.103     # std of the temporally correlated local-pose error per axis
+    pose_rho: float = 0.95          # AR(1) coefficient of that error, per frame
+    pose_white: float = 0.012       # per-frame local-pose error per axis
+    root_lowpass: float = 0.06
+    root_white: float = 0.015
+    depth_rel: float = 0.05         # std of the depth error as a fraction of the depth (grows with distance)
+    depth_rho: float = 0.9
+    shape_std: float = 0.08         # per-track phenotype offset
+    shape_white: float = 0.02       # per-frame phenotype jitter
+    body_occlusion_gain: float = 1.0  # pose/root std multiplier grows by this times (1 - visible fraction)
+    # tracks (ByteTrack-like)
+    min_visible_fraction: float = 0.15
+    fragment_p: float = 0.0         # chance per frame that a track breaks and continues under a new id
+    switch_p: float = 0.0           # chance per frame that two overlapping tracks swap identities
+    box_jitter_rel: float = 0.02
+    # SLAM (DROID-SLAM-like)
+    slam_scale_log_std: float = 0.25 # log of the unknown scale
+    slam_trans_step: float = 0.0034  # random-walk std of the position drift per frame, metres
+    slam_trans_motion: float = 0.016 # extra drift per metre of camera motion
+    slam_rot_step: float = 0.0015    # random-walk std of the rotation drift per frame, radians
+    slam_step_rho: float = 0.95     # AR(1) coefficient of the drift steps
+    slam_jitter: float = 0.003      # per-frame position jitter, metres
+    slam_cover_gain: float = 3.0     # drift multiplier grows by this times the image share people cover
+    slam_points: int = 200
+    slam_point_std: float = 0.02     # 3D point error, metres
+    slam_obs_px: float = 1.0         # per-frame observation noise, pixels
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (float(v) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> NoisePreset:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise HCMInputError(f"noise preset: unknown key {unknown[0]!r}; expected keys among {sorted(known)}")
+        return cls(**d)
+
+    def scaled(self, name: str, factor: float) -> NoisePreset:
+        """Every error magnitude times ``factor`` (probabilities capped at 1; structure kept)."""
+        mags = ("kp_rel", "kp_floor_px", "pose_lowpass", "pose_white", "root_lowpass", "root_white", "depth_rel",
+                "shape_std", "shape_white", "box_jitter_rel", "slam_trans_step",
+                "slam_trans_motion", "slam_rot_step", "slam_jitter", "slam_point_std", "slam_obs_px")
+        probs = ("kp_outlier_p", "kp_drop_occluded_p", "fragment_p", "switch_p")
+        kw: dict[str, Any] = {k: getattr(self, k) * factor for k in mags}
+        kw.update({k: min(1.0, getattr(self, k) * factor) for k in probs})
+        return replace(self, name=name, **kw)
+
+
+_PAPER = NoisePreset(name="paper")
+PRESETS: dict[str, NoisePreset] = {
+    "low": _PAPER.scaled("low", 0.4),
+    "paper": _PAPER,
+    "high": replace(_PAPER.scaled("high", 2.0), fragment_p=0.01, switch_p=0.05),
+}
+
+
+def get_preset(noise: str | NoisePreset) -> NoisePreset:
+    if isinstance(noise, NoisePreset):
+        return noise
+    if noise not in PRESETS:
+        raise HCMInputError(f"--noise: expected one of {sorted(PRESETS)}, got {noise!r}")
+    return PRESETS[noise]

@@ -1,0 +1,97 @@
+"""``perceive_dataset``: the simulated observations (DESIGN §6) of every sequence of a dataset.
+
+Random streams: ``np.random.default_rng([seed, sequence index, stream, person])`` with one stream per
+detector, so a change in one simulated detector leaves the others' noise as it was.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from baselines.perception.bodies import simulate_bodies
+from baselines.perception.keypoints import simulate_keypoints
+from baselines.perception.noise import NoisePreset, get_preset
+from baselines.perception.slam_sim import ground_plane, people_cover, scene_distance, simulate_slam
+from baselines.perception.tracks import assign_tracks
+from hcm.errors import HCMInputError
+from hcm.io.dataset import Dataset, SequenceGT
+from hcm.io.observations import ObservedTrack, SequenceObservations, write_observations
+
+STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
+SLAM_MODES = ("simulated", "colmap")
+
+
+def _rng(seed: int, index: int, stream: int, person: int = 0) -> np.random.Generator:
+    return np.random.default_rng([int(seed), int(index), stream, person])
+
+
+def _surface(seq_dir: Path | None):
+    """The static scene for SLAM points: spec.json's terrain and obstacles, else the ground plane."""
+    if seq_dir is None or not (seq_dir / "spec.json").is_file():
+        return ground_plane, "ground plane z = 0 (no spec.json)"
+    from generator.spec import read_spec, scene_from_dict
+
+    spec = read_spec(seq_dir / "spec.json")
+    return scene_distance(scene_from_dict(spec.scene)), "spec.json scene (terrain and obstacles)"
+
+
+def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset = "paper", seed: int = 0,
+                      seq_dir: Path | None = None) -> SequenceObservations:
+    """Simulated observations of one ground-truth sequence (read with every person key)."""
+    from hcm.body import get_body_model
+
+    preset = get_preset(noise)
+    W, H, T = int(seq.meta["width"]), int(seq.meta["height"]), seq.n_frames
+    cam = seq.camera
+    body = get_body_model(seq.meta.get("body_model", "anny"))
+    per_person = []
+    for p in seq.people:
+        f = p.frames
+        kp = simulate_keypoints(_rng(seed, index, STREAM_KEYPOINTS, p.index), p.joints_2d, p.joint_visible, p.bbox,
+                                p.visible_fraction, W, H, preset)
+        rest_pelvis = body.rest_joints(p.phenotype)[0]
+        bodies = simulate_bodies(_rng(seed, index, STREAM_BODIES, p.index), global_orient=p.global_orient,
+                                 body_pose=p.body_pose, transl=p.transl, phenotype=p.phenotype,
+                                 rest_pelvis=rest_pelvis, R_cw=cam.R_cw[f], t_cw=cam.t_cw[f],
+                                 visible_fraction=p.visible_fraction, preset=preset)
+        box_rng = _rng(seed, index, STREAM_BOXES, p.index)
+        size = np.concatenate([p.bbox[:, 2:] - p.bbox[:, :2]] * 2, axis=1)
+        box = p.bbox + preset.box_jitter_rel * size * box_rng.standard_normal(p.bbox.shape)
+        box[:, [0, 2]] = np.clip(np.sort(box[:, [0, 2]], axis=1), -0.5, W - 0.5)
+        box[:, [1, 3]] = np.clip(np.sort(box[:, [1, 3]], axis=1), -0.5, H - 0.5)
+        per_person.append({"frames": f, "bbox": box, "keypoints_2d": kp, **bodies})
+    assignment = assign_tracks(_rng(seed, index, STREAM_TRACKS), [p.frames for p in seq.people],
+                               [p.bbox for p in seq.people], [p.visible_fraction for p in seq.people], T, preset)
+    tracks = []
+    for tid, rows in assignment:
+        fields = {key: np.stack([per_person[p][key][r] for p, r in rows]) for key in per_person[0]}
+        tracks.append(ObservedTrack(track_id=tid, **fields))
+    surface, surface_note = _surface(seq_dir)
+    cover = people_cover([p.bbox for p in seq.people], [p.frames for p in seq.people], T, W, H)
+    slam, _scale = simulate_slam(_rng(seed, index, STREAM_SLAM), cam, cover, W, H, preset, surface=surface)
+    meta = {"source": "simulated", "tool": "hcm-perceive", "noise": preset.name, "noise_params": preset.to_dict(),
+            "seed": int(seed), "sequence_index": int(index),
+            "keypoints_2d": "simulated ViTPose-like (HCM-24, dropped joints: x = y = 0, confidence 0)",
+            "bodies": "simulated HybrIK-like, camera frame", "tracks": "simulated ByteTrack-like",
+            "slam": {"source": "simulated DROID-SLAM-like, unknown scale", "points_from": surface_note}}
+    return SequenceObservations(name=seq.name, tracks=tracks, slam=slam, meta=meta)
+
+
+def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | NoisePreset = "paper", seed: int = 0,
+                     slam: str = "simulated", sequences: list[str] | None = None) -> list[str]:
+    """Write ``OUT/seq_XXXXX/{tracks.npz, slam.npz, meta.json}`` for every sequence; return their names."""
+    if slam not in SLAM_MODES:
+        raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
+    if slam == "colmap":
+        raise HCMInputError("--slam colmap: not available yet; use --slam simulated")
+    get_preset(noise)
+    ds = Dataset(dataset)
+    names = ds.sequence_names if sequences is None else list(sequences)
+    out = Path(out)
+    for name in names:
+        seq = ds.sequence(name)  # refuses a name the dataset does not have
+        index = ds.sequence_names.index(name)
+        write_observations(out / name, perceive_sequence(seq, index, noise=noise, seed=seed, seq_dir=ds.root / name))
+    return names

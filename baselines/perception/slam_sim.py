@@ -1,0 +1,125 @@
+"""Simulated SLAM (DROID-SLAM-like): camera-to-world poses in a frame of their own (the first camera at
+the origin, an unknown scale), random-walk drift in rotation and position that grows where people
+cover the image, and sparse static points on the scene's surfaces with noisy per-frame observations."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from baselines.perception.bodies import ar1_noise
+from baselines.perception.noise import NoisePreset
+from hcm.geometry import axis_angle_to_matrix, camera_centers, project_points
+from hcm.io.dataset import CameraTrack
+from hcm.io.observations import Slam
+
+#: Signed distance (or a lower bound of it) ``(N,)`` to the static scene at ``points (N, 3)``.
+SurfaceDistance = Callable[[np.ndarray], np.ndarray]
+
+
+def ground_plane(points: np.ndarray) -> np.ndarray:
+    """The nominal ground z = 0 (DESIGN §3): the scene of a dataset that ships no spec.json."""
+    return points[:, 2]
+
+
+def scene_distance(scene) -> SurfaceDistance:
+    """Terrain and obstacles of a generator scene as one distance bound (the height field's vertical gap,
+    scaled down so that sphere tracing over slopes of up to ~45° does not overshoot)."""
+    def dist(points: np.ndarray) -> np.ndarray:
+        d = 0.7 * (points[:, 2] - scene.terrain_height(points[:, :2]))
+        return np.minimum(d, scene.obstacle_distance(points))
+    return dist
+
+
+def cast_rays(origins: np.ndarray, dirs: np.ndarray, surface: SurfaceDistance, *, max_dist: float = 60.0,
+              steps: int = 96, eps: float = 2e-3) -> np.ndarray:
+    """First hits ``(N, 3)`` of rays ``origins (N, 3) + s dirs (N, 3)`` by sphere tracing; NaN for misses."""
+    s = np.zeros(len(origins))
+    alive = np.ones(len(origins), dtype=bool)
+    hit = np.zeros(len(origins), dtype=bool)
+    for _ in range(steps):
+        if not alive.any():
+            break
+        p = origins[alive] + s[alive, None] * dirs[alive]
+        d = surface(p)
+        idx = np.flatnonzero(alive)
+        done = d < eps
+        hit[idx[done]] = True
+        s[idx] += np.where(done, 0.0, np.maximum(d, eps))
+        alive[idx[done | (s[idx] > max_dist)]] = False
+    out = origins + s[:, None] * dirs
+    out[~hit] = np.nan
+    return out
+
+
+def sample_scene_points(rng: np.random.Generator, camera: CameraTrack, width: int, height: int,
+                        surface: SurfaceDistance, n_points: int) -> np.ndarray:
+    """Up to ``n_points`` world points ``(N, 3)`` the camera sees: rays through random pixels of
+    keyframes (every 10th frame) to the first surface they hit."""
+    keys = np.arange(0, camera.n_frames, 10)
+    per = int(np.ceil(2 * n_points / len(keys)))
+    C = camera_centers(camera.R_cw, camera.t_cw)
+    origins, dirs = [], []
+    for k in keys:
+        uv1 = np.stack([rng.uniform(-0.5, width - 0.5, per), rng.uniform(-0.5, height - 0.5, per), np.ones(per)], -1)
+        rays_cam = uv1 @ np.linalg.inv(camera.K[k]).T
+        d = rays_cam @ camera.R_cw[k]            # R_wc @ ray, row-wise
+        dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
+        origins.append(np.broadcast_to(C[k], (per, 3)))
+    hits = cast_rays(np.concatenate(origins), np.concatenate(dirs), surface)
+    hits = hits[np.all(np.isfinite(hits), axis=1)]
+    return hits[:n_points]
+
+
+def people_cover(bboxes: list[np.ndarray], frames: list[np.ndarray], n_frames: int, width: int,
+                 height: int) -> np.ndarray:
+    """Share of the image ``(T,)`` covered by people's visible boxes (summed, capped at 1)."""
+    cover = np.zeros(n_frames)
+    for b, f in zip(bboxes, frames):
+        cover[f] += np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None) / (width * height)
+    return np.clip(cover, 0.0, 1.0)
+
+
+def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarray, width: int, height: int,
+                  preset: NoisePreset, *, surface: SurfaceDistance | None = None) -> tuple[Slam, float]:
+    """SLAM output and its scale ``s`` (SLAM units per metre, kept for the record, not given to methods).
+
+    The SLAM frame is the first camera's, scaled by ``s``: ``x_slam = s (R_cw[0] x + t_cw[0])``.
+    Drift: a position walk whose per-frame steps (AR(1), coefficient ``slam_step_rho``) have std
+    ``slam_trans_step + slam_trans_motion * |ΔC|``, plus per-frame jitter ``slam_jitter``, and a rotation
+    walk of std ``slam_rot_step`` per step; all times ``1 + slam_cover_gain * cover``.
+    """
+    T = camera.n_frames
+    C = camera_centers(camera.R_cw, camera.t_cw)
+    scale = float(np.exp(preset.slam_scale_log_std * rng.standard_normal()))
+    R0, t0 = camera.R_cw[0], camera.t_cw[0]
+    gain = 1.0 + preset.slam_cover_gain * cover
+    step = np.zeros(T)
+    step[1:] = np.linalg.norm(np.diff(C, axis=0), axis=1)
+    sig_t = (preset.slam_trans_step + preset.slam_trans_motion * step) * gain
+    sig_r = preset.slam_rot_step * gain
+    # Correlated steps (AR(1)): drift that wanders smoothly, as a tracker's does, plus per-frame jitter.
+    dpos = ar1_noise(rng, (T, 3), 1.0, preset.slam_step_rho) * sig_t[:, None]
+    drot = ar1_noise(rng, (T, 3), 1.0, preset.slam_step_rho) * sig_r[:, None]
+    dpos[0] = 0.0
+    drot[0] = 0.0
+    jitter = rng.standard_normal((T, 3)) * (preset.slam_jitter * gain)[:, None]
+    jitter[0] = 0.0
+    drift_t = np.cumsum(dpos, axis=0) + jitter
+    drift_R = axis_angle_to_matrix(np.cumsum(drot, axis=0))   # small angles: summed axis-angle is the walk
+    R_wc = drift_R @ R0 @ np.swapaxes(camera.R_cw, -1, -2)
+    t_wc = scale * (C @ R0.T + t0 + drift_t)
+    points = np.zeros((0, 3))
+    point_obs = np.zeros((0, 4))
+    if surface is not None and preset.slam_points > 0:
+        world = sample_scene_points(rng, camera, width, height, surface, preset.slam_points)
+        if len(world):
+            uv, z = project_points(np.broadcast_to(world, (T, *world.shape)), camera.K, camera.R_cw, camera.t_cw)
+            inside = (z > 0.1) & (uv[..., 0] >= -0.5) & (uv[..., 0] <= width - 0.5) \
+                & (uv[..., 1] >= -0.5) & (uv[..., 1] <= height - 0.5)
+            f, i = np.nonzero(inside)
+            noisy_uv = uv[f, i] + preset.slam_obs_px * rng.standard_normal((len(f), 2))
+            point_obs = np.concatenate([f[:, None], i[:, None], noisy_uv], axis=1).astype(np.float64)
+            points = scale * (world @ R0.T + t0 + preset.slam_point_std * rng.standard_normal(world.shape))
+    return Slam(R_wc=R_wc, t_wc=t_wc, points=points, point_obs=point_obs, registered=np.ones(T, dtype=bool)), scale
