@@ -1,7 +1,7 @@
 """Frames per second of ``hcm-generate`` for preview and final quality, and the share of wall time spent
 outside Blender's render call (issue 4 target: at most 10%).
 
-    python benchmarks/render_speed.py [--frames 60] [--final-frames 6] [--resolution 640x360] [--people 3]
+    python benchmarks/render_speed.py [--frames 60] [--final-frames 8] [--resolution 640x360] [--people 3]
 
 One sequence per quality, drawn from a fixed spec, written to a temporary folder through the real
 pipeline (``generate_sequence``: bodies, textures, render, ground truth, USD). The figures all come from
@@ -38,7 +38,7 @@ def run(quality: str, frames: int, width: int, height: int, people: int, *, usd:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=60)
-    ap.add_argument("--final-frames", type=int, default=6)
+    ap.add_argument("--final-frames", type=int, default=8)
     ap.add_argument("--resolution", default="640x360")
     ap.add_argument("--people", type=int, default=3)
     ap.add_argument("--no-final", action="store_true")

@@ -21,13 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from generator.textures import noise, srgb_to_linear, to_uint8_srgb
+from generator.textures import linear_to_srgb, noise, srgb_to_linear, to_uint8_srgb
 from hcm.errors import FormatError, HCMInputError
 
 SHIRT_PATTERNS: tuple[str, ...] = ("plain", "stripes", "checks", "print")
 SLEEVES: tuple[str, ...] = ("short", "long")
 LOWER_KINDS: tuple[str, ...] = ("trousers", "shorts", "skirt")
 LOWER_PATTERNS: tuple[str, ...] = ("plain", "stripes", "checks")
+
+#: Least sRGB distance (0-1 per channel) between a garment's colour and the skin it covers.
+MIN_SKIN_CONTRAST = 0.25
+MAX_GARMENT_DRAWS = 8
 
 #: Monk Skin Tone scale (10 swatches, light to dark), sRGB hex: the range skin tones are drawn from.
 MONK_SKIN_TONES: tuple[str, ...] = ("f6ede4", "f3e7db", "f7ead0", "eadaba", "d7bd96",
@@ -143,12 +147,21 @@ def sample_look(rng: np.random.Generator) -> Look:
         p = None if weights is None else weights / weights.sum()
         return _linear(_CLOTH[choices[rng.choice(len(choices), p=p)]]) * rng.uniform(0.8, 1.15, 3)
 
-    shirt = garment(cloth, _CLOTH_W)
+    def distinct(choices: list[str], weights: np.ndarray | None = None) -> np.ndarray:
+        # Garments too close to the skin read as bare skin in a render (beige shorts on light skin):
+        # redraw them, a bounded number of times so the stream stays short.
+        for _ in range(MAX_GARMENT_DRAWS):
+            c = garment(choices, weights)
+            if np.linalg.norm(linear_to_srgb(c) - linear_to_srgb(skin)) >= MIN_SKIN_CONTRAST:
+                return c
+        return c
+
+    shirt = distinct(cloth, _CLOTH_W)
     shirt_accent = garment(cloth, _CLOTH_W)
     pattern = SHIRT_PATTERNS[rng.choice(4, p=[0.5, 0.2, 0.15, 0.15])]
     sleeve = SLEEVES[int(rng.random() < 0.45)]
     lower_kind = LOWER_KINDS[rng.choice(3, p=[0.6, 0.25, 0.15])]
-    lower = garment(list(_LOWER))
+    lower = distinct(list(_LOWER))
     lower_accent = garment(list(_LOWER))
     lower_pattern = LOWER_PATTERNS[rng.choice(3, p=[0.8, 0.08, 0.12])]
     shoe_names = list(_SHOES)

@@ -27,7 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from generator.cameras import CAMERA_CHOICES, CameraPlacementError, Subject, camera_from_dict, camera_to_dict, sample_camera
+from generator.cameras import (
+    CAMERA_CHOICES, HEURISTICS, CameraPlacementError, Subject, camera_from_dict, camera_to_dict, sample_camera,
+)
 from generator.looks import Look, sample_look
 from generator.placement import PlacementError, ProceduralMotions, place_motion, place_people
 from generator.scenes import SCENE_FAMILIES, Scene, sample_scene
@@ -107,7 +109,8 @@ class GeneratorConfig:
 
     def __post_init__(self) -> None:
         def bad(key: str, expected: str) -> HCMInputError:
-            return HCMInputError(f"--{key.replace('_', '-')}: expected {expected}, got {getattr(self, key)!r}")
+            flag = {"n_frames": "frames", "width": "resolution", "height": "resolution"}.get(key, key)
+            return HCMInputError(f"--{flag.replace('_', '-')}: expected {expected}, got {getattr(self, key)!r}")
 
         if not isinstance(self.seed, int) or self.seed < 0:
             raise bad("seed", "an integer >= 0")
@@ -274,7 +277,20 @@ def rebuild_motion(desc: dict[str, Any], rest_joints: np.ndarray):
 
 
 # --------------------------------------------------------------------------------------------- drawing
-def _draw(config: GeneratorConfig, seed: int, attempt: int, source) -> tuple[dict, list, dict, int, dict]:
+def camera_order(config: GeneratorConfig, index: int, rng: np.random.Generator) -> list[str]:
+    """The heuristics to try, in order. A named one alone; for ``random``, the heuristic of slot
+    ``index mod 7`` of a permutation fixed by the dataset seed first (so a dataset holds every heuristic
+    about equally often, as breakdowns by camera need), then the others in an order drawn from ``rng``
+    (a scene too tight for an orbit still gets a camera)."""
+    if config.camera != "random":
+        return [config.camera]
+    kinds = list(HEURISTICS)
+    slots = np.random.default_rng([int(config.seed), _STREAMS["camera"]]).permutation(len(kinds))
+    first = kinds[int(slots[index % len(kinds)])]
+    return [first] + [kinds[int(i)] for i in rng.permutation(len(kinds)) if kinds[int(i)] != first]
+
+
+def _draw(config: GeneratorConfig, seed: int, attempt: int, source, index: int) -> tuple[dict, list, dict, int, dict]:
     rng = stage_rng(seed, attempt, "scene")
     family = config.scenes[int(rng.integers(len(config.scenes)))]
     scene = _user_scene(str(Path(family).resolve())) if is_user_scene_path(family) else sample_scene(family, rng)
@@ -291,8 +307,17 @@ def _draw(config: GeneratorConfig, seed: int, attempt: int, source) -> tuple[dic
                    for p in placement.people)
     rng = stage_rng(seed, attempt, "camera")
     target = int(rng.integers(len(joints)))
-    camera = sample_camera(config.camera, rng, Subject(joints, target=target), scene, n_frames=config.n_frames,
-                           fps=float(config.fps), width=config.width, height=config.height)
+    camera = None
+    errors = []
+    for kind in camera_order(config, index, rng):
+        try:
+            camera = sample_camera(kind, rng, Subject(joints, target=target), scene, n_frames=config.n_frames,
+                                   fps=float(config.fps), width=config.width, height=config.height)
+            break
+        except CameraPlacementError as e:
+            errors.append(str(e))
+    if camera is None:
+        raise CameraPlacementError(f"camera {config.camera!r}: every heuristic tried failed: " + " || ".join(errors))
     pl = placement.to_dict()
     pl.pop("people")
     return scene.to_dict(), people, camera_to_dict(camera), target, pl
@@ -312,7 +337,7 @@ def make_spec(config: GeneratorConfig, index: int) -> SequenceSpec:
     failures: list[dict[str, Any]] = []
     for attempt in range(MAX_SEQUENCE_ATTEMPTS):
         try:
-            scene, people, camera, target, placement = _draw(config, seed, attempt, source)
+            scene, people, camera, target, placement = _draw(config, seed, attempt, source, int(index))
         except (PlacementError, CameraPlacementError) as e:
             failures.append({"attempt": attempt, "stage": "placement" if isinstance(e, PlacementError) else "camera",
                              "reason": str(e)[:500]})

@@ -168,3 +168,17 @@ def test_speed_and_bad_input(body):
         paint_body_texture({"skin": SKIN}, body)
     with pytest.raises(HCMInputError, match="model"):
         body_uv(object())
+
+
+def test_garments_stand_out_from_the_skin():
+    from generator.looks import MIN_SKIN_CONTRAST
+    from generator.textures import linear_to_srgb
+
+    rng = np.random.default_rng(7)
+    looks = [sample_look(rng) for _ in range(300)]
+
+    def far(a, b):
+        return np.linalg.norm(linear_to_srgb(np.asarray(a)) - linear_to_srgb(np.asarray(b))) >= MIN_SKIN_CONTRAST
+
+    assert np.mean([far(lk.lower_color, lk.skin) for lk in looks]) >= 0.99
+    assert np.mean([far(lk.shirt_color, lk.skin) for lk in looks]) >= 0.99

@@ -17,7 +17,7 @@ from baselines.perception.perceive import perceive_dataset, perceive_sequence
 from baselines.perception.slam_sim import cast_rays, ground_plane, simulate_slam
 from baselines.perception.tracks import assign_tracks
 from hcm.errors import HCMInputError
-from hcm.fixtures import make_dataset, make_sequence
+from hcm.fixtures import make_dataset
 from hcm.geometry import axis_angle_to_matrix, camera_centers, rotation_angle, umeyama
 from hcm.io.dataset import read_sequence
 from hcm.io.observations import read_observations

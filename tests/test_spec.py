@@ -137,3 +137,14 @@ def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path):
     path.write_bytes(path.read_bytes() + b"\0")
     with pytest.raises(HCMInputError, match=path.name):
         realize(spec)
+
+
+def test_random_cameras_cover_every_heuristic_about_equally():
+    from generator.spec import camera_order
+
+    config = GeneratorConfig(seed=0, **SMALL)
+    firsts = [camera_order(config, i, np.random.default_rng(i))[0] for i in range(14)]
+    assert sorted(firsts) == sorted(list(HEURISTICS) * 2)
+    order = camera_order(config, 3, np.random.default_rng(0))
+    assert sorted(order) == sorted(HEURISTICS)
+    assert camera_order(GeneratorConfig(seed=0, camera="orbit", **SMALL), 3, np.random.default_rng(0)) == ["orbit"]
