@@ -191,6 +191,22 @@ def joint_visibility(uv: np.ndarray, z: np.ndarray, person: int, mask: np.ndarra
     return visible, inside, ids, d
 
 
+def _explained_nearby(uv: np.ndarray, z: np.ndarray, person: int, mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``(J,)``: some pixel within one pixel of each joint (its 3×3 neighbourhood) shows the person
+    itself or a surface no more than :data:`BODY_TOLERANCE` behind the joint. A joint with none is
+    *floating* in front of the scene: a projection error. One pixel of slack, because a wrist or an
+    ankle is thinner than a pixel at small image sizes (a 4 cm wrist 5 m away at 160×90 is about 1 px)."""
+    H, W = mask.shape
+    _, row, col = pixel_of(uv, z, W, H)
+    ok = np.zeros(len(z), dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            r, c = np.clip(row + dr, 0, H - 1), np.clip(col + dc, 0, W - 1)
+            with np.errstate(invalid="ignore"):
+                ok |= (mask[r, c] == person + 1) | (depth[r, c] <= z + BODY_TOLERANCE)
+    return ok
+
+
 def mask_box(mask_person: np.ndarray) -> np.ndarray:
     """xyxy box ``(4,)`` in pixel-edge coordinates of a boolean mask ``(H, W)``; zeros if empty."""
     rows, cols = np.flatnonzero(mask_person.any(axis=1)), np.flatnonzero(mask_person.any(axis=0))
@@ -378,7 +394,7 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
             n_depth_ok += int(np.sum(stored & (np.abs(d - z) <= BODY_TOLERANCE)))
             n_inside += int(inside.sum())
             with np.errstate(invalid="ignore"):
-                floating = inside & (((ids == 0) & (d > z + BODY_TOLERANCE)) | np.isinf(d))
+                floating = inside & ~_explained_nearby(uv, z, i, mask, depth)
             n_floating += int(floating.sum())
             n_labels += stored.size
             n_agree += int(np.sum(stored == visible))
