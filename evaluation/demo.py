@@ -1,64 +1,88 @@
-"""``make demo``: the evaluator end to end on a bundled tiny example.
+"""``make demo``: the whole pipeline on the embedded defaults, in a few minutes on 2 cores.
 
-Until the generator lands (issue 4), the demo writes a small fixture dataset in the real format
-(two 90-frame sequences at 320×180 with 2–3 walkers and a moving camera), a simulated method's
-predictions (joint noise, camera noise and an unknown global similarity), scores them with the
-same code as ``hcm-eval``, and writes the table, results.json and top-down trajectory plots.
+1. ``hcm-generate``: 2 sequences of 90 frames at 320×180, preview quality (Workbench), 2–3 people;
+2. ``hcm-perceive``: simulated detectors and SLAM with the ``paper`` noise preset;
+3. ``hcm-baseline direct``: the paper's "HybrIK + SLAM" row (per-frame bodies moved into the world
+   with the SLAM cameras, as they are);
+4. ``hcm-eval``: the metrics, results.json and the paper-style table;
+5. ``hcm-leaderboard``: board.md and board.html (tables, trajectories, bars by camera heuristic).
+
+Every step is the library call behind the command named, so the printed commands redo it by hand.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
-import numpy as np
-
 from evaluation.evaluate import evaluate
-from evaluation.plots import plot_topdown
+from evaluation.leaderboard import load_entries, write_board
 from evaluation.report import markdown_table, summary_lines
-from hcm.fixtures import make_dataset, make_prediction, write_predictions
-from hcm.geometry import axis_angle_to_matrix
 from hcm.io.atomic import write_json, write_text
-from hcm.io.dataset import Dataset
-from hcm.io.predictions import read_prediction
+
+#: What the demo generates: the issue's "2 short sequences (about 90 frames, 320×180, preview)".
+DEMO_SEQUENCES, DEMO_FRAMES, DEMO_SIZE = 2, 90, (320, 180)
+METHOD = "HybrIK + SLAM (direct)"
 
 
-def run(out: Path, *, seed: int = 0) -> dict:
-    rng = np.random.default_rng(seed)
-    seqs = make_dataset(out / "dataset", rng, n_sequences=2, n_frames=90, n_people=(2, 3), width=320, height=180,
-                        heuristics=("arc", "arc"))
-    # A method that got the scale 5% wrong, its world rotated and shifted, and its joints noisy.
-    sim = (1.05, axis_angle_to_matrix(np.array([0.0, 0.0, 0.4])), np.array([0.5, -0.3, 0.0]))
-    preds = [make_prediction(s, rng, joint_noise=0.03, camera_noise=0.02, similarity=sim) for s in seqs]
-    write_predictions(out / "predictions", preds)
-    report = evaluate(out / "predictions", out / "dataset", seed=seed)
-    results = report.to_dict()
+def run(out: Path, *, seed: int = 0, workers: int = 2) -> dict:
+    from baselines.direct import run_direct
+    from baselines.perception.perceive import perceive_dataset
+    from generator.dataset import GenerateOptions, generate_dataset
+    from generator.spec import GeneratorConfig
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    config = GeneratorConfig(seed=seed, n_frames=DEMO_FRAMES, width=DEMO_SIZE[0], height=DEMO_SIZE[1], people=(2, 3),
+                             quality="preview")
+    status = generate_dataset(config, out / "dataset", n=DEMO_SEQUENCES,
+                              options=GenerateOptions(quality="preview", workers=workers))
+    if status != 0:
+        raise RuntimeError(f"hcm-generate failed (status {status}); see {out / 'dataset' / '.logs'}")
+    perceive_dataset(out / "dataset", out / "observations", noise="paper", seed=seed)
+    run_direct(out / "dataset", out / "observations", out / "predictions")
+    results = evaluate(out / "predictions", out / "dataset", seed=seed).to_dict()
+    results["method"] = METHOD
     write_json(out / "results.json", results, sort_keys=False)
     table = markdown_table(results)
     write_text(out / "results.md", table + "\n")
-    ds = Dataset(out / "dataset")
-    for name in ds.sequence_names:
-        plot_topdown(ds.sequence(name), read_prediction(out / "predictions" / f"{name}.npz"),
-                     out / "plots" / f"{name}_topdown.png")
+    entries = load_entries([out / "results.json"])
+    for board in ("board.md", "board.html"):
+        write_board(entries, out / board)
+    print()
     print(table)
     for line in summary_lines(results):
         print(line)
-    print()
-    print(f"dataset:      {out / 'dataset'}")
+    print(f"\nmade in {time.perf_counter() - t0:.0f} s")
+    print(f"dataset:      {out / 'dataset'}   (look: {out / 'dataset' / 'contact_sheet.png'})")
+    print(f"observations: {out / 'observations'}")
     print(f"predictions:  {out / 'predictions'}")
     print(f"results:      {out / 'results.json'}  (table: {out / 'results.md'})")
-    print(f"plots:        {out / 'plots'}")
-    print(f"score it yourself: hcm-eval {out / 'predictions'} --gt {out / 'dataset'}")
+    print(f"leaderboard:  {out / 'board.html'}  (and {out / 'board.md'})")
+    print("redo by hand: hcm-generate --n 2 --frames 90 --resolution 320x180 --people 2-3 --quality preview "
+          f"--out {out / 'dataset'}; hcm-perceive {out / 'dataset'} --out {out / 'observations'}; "
+          f"hcm-baseline direct --data {out / 'dataset'} --obs {out / 'observations'} --out {out / 'predictions'}; "
+          f"hcm-eval {out / 'predictions'} --gt {out / 'dataset'} --out {out / 'results.json'}; "
+          f"hcm-leaderboard {out / 'results.json'} --out {out / 'board.html'}")
     return results
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m evaluation.demo", description=__doc__)
+    from hcm.errors import HCMInputError
+
+    ap = argparse.ArgumentParser(prog="python -m evaluation.demo", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("demo_out"))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
-    run(args.out, seed=args.seed)
+    try:
+        run(args.out, seed=args.seed, workers=args.workers)
+    except HCMInputError as e:
+        print(f"demo: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

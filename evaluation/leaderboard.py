@@ -371,7 +371,7 @@ def html_board(entries: Sequence[Entry], *, gt_root: str | Path | None = None,
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              "<title>HCM-bench leaderboard</title>", f"<style>{_CSS}</style></head><body>",
              "<h1>HCM-bench leaderboard</h1>",
-             f"<p>{len(entries)} methods on {len(entries[0].sequences)} sequences. Errors in mm; ACCEL and CAM ACCEL "
+             f"<p>{len(entries)} method{'s' if len(entries) != 1 else ''} on {len(entries[0].sequences)} sequences. Errors in mm; ACCEL and CAM ACCEL "
              "in mm/frame². Best (lowest) in bold; hover a value for its 95% bootstrap confidence interval.</p>",
              '<table id="leaderboard"><thead><tr>' + "".join(f"<th>{_h(c)}</th>" for c in lead + list(PAPER_METRICS))
              + "</tr></thead><tbody>"]

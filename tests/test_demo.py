@@ -1,14 +1,20 @@
+"""``make demo``: generate → perceive → direct baseline → evaluate → leaderboard, end to end."""
+
 from evaluation.demo import run
 
 
-def test_demo_writes_every_output(tmp_path, capsys):
+def test_demo_runs_the_whole_pipeline(tmp_path, capsys):
     res = run(tmp_path / "demo")
     out = capsys.readouterr().out
-    for rel in ("dataset/index.json", "predictions/seq_00000.npz", "results.json", "results.md",
-                "plots/seq_00000_topdown.png", "plots/seq_00001_topdown.png"):
-        assert (tmp_path / "demo" / rel).exists(), rel
+    root = tmp_path / "demo"
+    for rel in ("dataset/index.json", "dataset/seq_00001/rgb/000089.png", "observations/seq_00000/tracks.npz",
+                "predictions/seq_00000.npz", "results.json", "results.md", "board.md", "board.html"):
+        assert (root / rel).exists(), rel
         assert rel.split("/")[0] in out
-    assert (tmp_path / "demo" / "plots/seq_00000_topdown.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # The simulated method: 3 cm joint noise, 2 cm camera noise, 5% scale error.
-    assert 30 < res["overall"]["PA-MPJPE"] < 60
-    assert res["overall"]["ATE"] < res["overall"]["ATE-S"]
+    html = (root / "board.html").read_text()
+    assert "<table" in html and html.count("data:image/png;base64") >= 2
+    assert "HybrIK + SLAM (direct)" in (root / "board.md").read_text()
+    # The direct baseline on simulated perception: errors of the paper's order, not zero, not absurd.
+    assert 20 < res["overall"]["PA-MPJPE"] < 200
+    assert res["overall"]["ATE"] < 2000
+    assert res["counts"]["sequences"] == 2
