@@ -44,7 +44,8 @@ QUALITIES = ("preview", "final")
 #: Roughness of meshes that give none (a matte, slightly glossy surface).
 DEFAULT_ROUGHNESS = 0.6
 CLIP_START, CLIP_END = 0.05, 2000.0
-#: Workbench anti-aliasing of the preview RGB: FXAA costs about half of 5 samples (docs/rendering.md).
+#: Workbench anti-aliasing of the preview RGB: FXAA (one sample and a filter) is the cheap choice on
+#: software OpenGL (docs/rendering.md).
 PREVIEW_AA = "FXAA"
 #: Pixels added around a person's projected vertex box before it becomes a render border.
 BORDER_MARGIN = 2
