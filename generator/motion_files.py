@@ -8,7 +8,6 @@ and refuses a file that changed.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -16,11 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from hcm.errors import HCMInputError
+from hcm.io.atomic import file_sha256
 from hcm.motion import Motion, load_motion, resample
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @lru_cache(maxsize=256)
@@ -60,7 +56,7 @@ class FileMotions:
         path = self.files[int(rng.integers(len(self.files)))]
         m = _load(str(path), float(self.fps))
         start = int(rng.integers(m.n_frames - self.n_frames + 1))
-        desc = {"kind": "file", "path": str(path), "sha256": _sha256(path), "start": start,
+        desc = {"kind": "file", "path": str(path), "sha256": file_sha256(path), "start": start,
                 "n_frames": int(self.n_frames), "fps": float(self.fps)}
         return _window(m, start, self.n_frames), desc
 
@@ -70,6 +66,6 @@ class FileMotions:
         path = Path(desc["path"])
         if not path.is_file():
             raise HCMInputError(f"motion file {path}: expected to exist (named by the spec), missing")
-        if _sha256(path) != desc["sha256"]:
+        if file_sha256(path) != desc["sha256"]:
             raise HCMInputError(f"motion file {path}: content changed since the spec was made (sha256 differs)")
         return _window(_load(str(path), float(desc["fps"])), int(desc["start"]), int(desc["n_frames"]))

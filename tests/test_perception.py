@@ -221,9 +221,11 @@ def test_rays_land_on_a_generator_scene():
     assert np.any(gap_obstacle < 5e-3) and np.any(gap_ground < 5e-3)  # both kinds of surface are seen
 
 
-def test_cli_colmap_not_available_and_runs(fixture_data, tmp_path, capsys):
+def test_cli_colmap_refuses_a_dataset_without_frames_and_runs(fixture_data, tmp_path, capsys):
+    # The fixture dataset has ground truth but no rendered frames: COLMAP has nothing to run on.
     assert perceive_main([str(fixture_data), "--out", str(tmp_path / "o"), "--slam", "colmap"]) == 2
-    assert "not available yet" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "rgb" in err and "000000.png" in err and "Traceback" not in err
     assert perceive_main([str(fixture_data), "--out", str(tmp_path / "o"), "--noise", "low", "--seed", "2"]) == 0
     obs = read_observations(tmp_path / "o" / "seq_00001", n_frames=40)
     assert obs.meta["noise"] == "low" and len(obs.tracks) >= 1 and obs.slam is not None

@@ -1,6 +1,7 @@
 """Noise presets of the simulated detectors: ``low < paper < high``.
 
-``paper`` is calibrated so that the direct baseline lands near the paper's initialisation row
+``paper`` is calibrated on generated sequences (benchmarks/calibrate_perception.py) so that the direct
+baseline lands near the paper's initialisation row
 (HybrIK + DROID-SLAM: PA-MPJPE ≈ 67.6 mm, ACCEL ≈ 54 mm/frame², ATE ≈ 156 mm); see docs/perception.md.
 Angles in radians, lengths in metres, pixel figures in pixels, ``*_rel`` relative to the box height.
 """
@@ -27,9 +28,9 @@ class NoisePreset:
     # 3D bodies (HybrIK-like), camera frame
     pose_lowpass: float = 0.103     # std of the temporally correlated local-pose error per axis
     pose_rho: float = 0.95          # AR(1) coefficient of that error, per frame
-    pose_white: float = 0.012       # per-frame local-pose error per axis
+    pose_white: float = 0.034       # per-frame local-pose error per axis
     root_lowpass: float = 0.06
-    root_white: float = 0.015
+    root_white: float = 0.042
     depth_rel: float = 0.05         # std of the depth error as a fraction of the depth (grows with distance)
     depth_rho: float = 0.9
     shape_std: float = 0.08         # per-track phenotype offset
@@ -42,11 +43,11 @@ class NoisePreset:
     box_jitter_rel: float = 0.02
     # SLAM (DROID-SLAM-like)
     slam_scale_log_std: float = 0.25 # log of the unknown scale
-    slam_trans_step: float = 0.0034  # random-walk std of the position drift per frame, metres
-    slam_trans_motion: float = 0.016 # extra drift per metre of camera motion
-    slam_rot_step: float = 0.0015    # random-walk std of the rotation drift per frame, radians
+    slam_trans_step: float = 0.0027  # random-walk std of the position drift per frame, metres
+    slam_trans_motion: float = 0.0126 # extra drift per metre of camera motion
+    slam_rot_step: float = 0.0012    # random-walk std of the rotation drift per frame, radians
     slam_step_rho: float = 0.95     # AR(1) coefficient of the drift steps
-    slam_jitter: float = 0.003      # per-frame position jitter, metres
+    slam_jitter: float = 0.0024      # per-frame position jitter, metres
     slam_cover_gain: float = 3.0     # drift multiplier grows by this times the image share people cover
     slam_points: int = 200
     slam_point_std: float = 0.02     # 3D point error, metres

@@ -6,6 +6,10 @@ detector, so a change in one simulated detector leaves the others' noise as it w
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -13,14 +17,18 @@ import numpy as np
 from baselines.perception.bodies import simulate_bodies
 from baselines.perception.keypoints import simulate_keypoints
 from baselines.perception.noise import NoisePreset, get_preset
+from baselines.perception.slam_colmap import ColmapFailed, ColmapOptions, run_colmap
 from baselines.perception.slam_sim import ground_plane, people_cover, scene_distance, simulate_slam
 from baselines.perception.tracks import assign_tracks
 from hcm.errors import HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT
-from hcm.io.observations import ObservedTrack, SequenceObservations, write_observations
+from hcm.io.frames import RGB_DIR, frame_path
+from hcm.io.observations import ObservedTrack, SequenceObservations, Slam, write_observations
 
 STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
 SLAM_MODES = ("simulated", "colmap")
+COLMAP_SOURCE = ("COLMAP (pycolmap): SIFT, sequential matching, incremental mapping; intrinsics fixed; "
+                 "features on people masked with the track boxes; arbitrary scale")
 
 
 def _rng(seed: int, index: int, stream: int, person: int = 0) -> np.random.Generator:
@@ -37,9 +45,27 @@ def _surface(seq_dir: Path | None):
     return scene_distance(scene_from_dict(spec.scene)), "spec.json scene (terrain and obstacles)"
 
 
+def _colmap_slam(seq: SequenceGT, tracks: list[ObservedTrack], seq_dir: Path | None, work_dir: Path,
+                 options: ColmapOptions) -> tuple[Slam, dict]:
+    """COLMAP on the sequence's RGB frames, features masked with the (observed) track boxes."""
+    if seq_dir is None:
+        raise HCMInputError(f"{seq.name}: --slam colmap needs the sequence folder with its rgb/ frames")
+    T = seq.n_frames
+    per_frame: list[list[np.ndarray]] = [[] for _ in range(T)]
+    for tr in tracks:
+        for f, box in zip(tr.frames, tr.bbox):
+            per_frame[int(f)].append(box)
+    boxes = [np.asarray(b, dtype=np.float64).reshape(-1, 4) for b in per_frame]
+    paths = [frame_path(seq_dir, RGB_DIR, t) for t in range(T)]
+    return run_colmap(paths, seq.camera.K, boxes, work_dir, width=int(seq.meta["width"]),
+                      height=int(seq.meta["height"]), options=options)
+
+
 def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset = "paper", seed: int = 0,
-                      seq_dir: Path | None = None) -> SequenceObservations:
-    """Simulated observations of one ground-truth sequence (read with every person key)."""
+                      seq_dir: Path | None = None, slam: str = "simulated", work_dir: Path | None = None,
+                      colmap_options: ColmapOptions | None = None) -> SequenceObservations:
+    """Observations of one ground-truth sequence (read with every person key): simulated detectors,
+    and a simulated SLAM or COLMAP on the frames in ``seq_dir/rgb`` (scratch in ``work_dir``)."""
     from hcm.body import get_body_model
 
     preset = get_preset(noise)
@@ -68,30 +94,51 @@ def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset =
     for tid, rows in assignment:
         fields = {key: np.stack([per_person[p][key][r] for p, r in rows]) for key in per_person[0]}
         tracks.append(ObservedTrack(track_id=tid, **fields))
-    surface, surface_note = _surface(seq_dir)
-    cover = people_cover([p.bbox for p in seq.people], [p.frames for p in seq.people], T, W, H)
-    slam, _scale = simulate_slam(_rng(seed, index, STREAM_SLAM), cam, cover, W, H, preset, surface=surface)
+    if slam == "colmap":
+        options = colmap_options or ColmapOptions(seed=int(seed))
+        work = work_dir if work_dir is not None else Path(tempfile.mkdtemp(prefix="hcm-colmap-"))
+        slam_meta = {"source": COLMAP_SOURCE, "options": options.to_dict()}
+        try:
+            slam_obs, report = _colmap_slam(seq, tracks, seq_dir, Path(work), options)
+            slam_meta.update(report, unregistered_frames=[int(t) for t in np.flatnonzero(~slam_obs.registered)],
+                             unregistered_poses="interpolated (slerp / linear), registered = false")
+        except ColmapFailed as e:  # the other parts stand; slam.npz is not written
+            slam_obs, slam_meta["failed"] = None, str(e)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    else:
+        surface, surface_note = _surface(seq_dir)
+        cover = people_cover([p.bbox for p in seq.people], [p.frames for p in seq.people], T, W, H)
+        slam_obs, _scale = simulate_slam(_rng(seed, index, STREAM_SLAM), cam, cover, W, H, preset, surface=surface)
+        slam_meta = {"source": "simulated DROID-SLAM-like, unknown scale", "points_from": surface_note}
     meta = {"source": "simulated", "tool": "hcm-perceive", "noise": preset.name, "noise_params": preset.to_dict(),
             "seed": int(seed), "sequence_index": int(index),
             "keypoints_2d": "simulated ViTPose-like (HCM-24, dropped joints: x = y = 0, confidence 0)",
             "bodies": "simulated HybrIK-like, camera frame", "tracks": "simulated ByteTrack-like",
-            "slam": {"source": "simulated DROID-SLAM-like, unknown scale", "points_from": surface_note}}
-    return SequenceObservations(name=seq.name, tracks=tracks, slam=slam, meta=meta)
+            "slam": slam_meta}
+    return SequenceObservations(name=seq.name, tracks=tracks, slam=slam_obs, meta=meta)
 
 
 def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | NoisePreset = "paper", seed: int = 0,
-                     slam: str = "simulated", sequences: list[str] | None = None) -> list[str]:
-    """Write ``OUT/seq_XXXXX/{tracks.npz, slam.npz, meta.json}`` for every sequence; return their names."""
+                     slam: str = "simulated", sequences: list[str] | None = None,
+                     progress: Callable[[str, SequenceObservations], None] | None = None) -> list[str]:
+    """Write ``OUT/seq_XXXXX/{tracks.npz, slam.npz, meta.json}`` for every sequence; return their names.
+    ``progress(name, observations)`` is called after each sequence is written. With ``slam="colmap"``
+    a sequence COLMAP builds no model of gets no ``slam.npz``; ``meta.json``'s ``slam.failed`` says why."""
     if slam not in SLAM_MODES:
         raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
-    if slam == "colmap":
-        raise HCMInputError("--slam colmap: not available yet; use --slam simulated")
     get_preset(noise)
     ds = Dataset(dataset)
     names = ds.sequence_names if sequences is None else list(sequences)
     out = Path(out)
+    for stale in out.glob(".colmap-*"):  # scratch of a run that was killed
+        shutil.rmtree(stale, ignore_errors=True)
     for name in names:
         seq = ds.sequence(name)  # refuses a name the dataset does not have
         index = ds.sequence_names.index(name)
-        write_observations(out / name, perceive_sequence(seq, index, noise=noise, seed=seed, seq_dir=ds.root / name))
+        obs = perceive_sequence(seq, index, noise=noise, seed=seed, seq_dir=ds.root / name, slam=slam,
+                                work_dir=out / f".colmap-{name}-{os.getpid()}")
+        write_observations(out / name, obs)
+        if progress is not None:
+            progress(name, obs)
     return names

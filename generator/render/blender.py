@@ -44,9 +44,13 @@ QUALITIES = ("preview", "final")
 #: Roughness of meshes that give none (a matte, slightly glossy surface).
 DEFAULT_ROUGHNESS = 0.6
 CLIP_START, CLIP_END = 0.05, 2000.0
-#: Workbench anti-aliasing of the preview RGB: FXAA (one sample and a filter) is the cheap choice on
-#: software OpenGL (docs/rendering.md).
-PREVIEW_AA = "FXAA"
+#: Workbench anti-aliasing of the preview RGB: 5 jittered samples. FXAA (one sample and a filter) is
+#: cheaper, but texture detail then shimmers from frame to frame (the textures alias) and a feature
+#: tracker (COLMAP) loses it; supersampling averages it. 5 samples give most of what 8 give at about
+#: half the cost (benchmarks/frame_consistency.py, docs/rendering.md).
+PREVIEW_AA = "5"
+#: Workbench's anti-aliasing choices (``scene.display.render_aa``).
+PREVIEW_AA_CHOICES = ("OFF", "FXAA", "5", "8", "11", "16", "32")
 #: Pixels added around a person's projected vertex box before it becomes a render border.
 BORDER_MARGIN = 2
 
@@ -83,7 +87,8 @@ class RenderJob:
 
     ``textures`` maps a name to an ``(H, W, 3)`` uint8 sRGB image; ``lighting`` is the scene's sun and
     sky (``None``: ``world_color`` and a default sun); ``quality`` ``preview`` (Workbench) or
-    ``final`` (Cycles with ``samples``, ``denoise`` and ``device`` in ``auto|cpu|gpu``).
+    ``final`` (Cycles with ``samples``, ``denoise`` and ``device`` in ``auto|cpu|gpu``); ``preview_aa``
+    is Workbench's anti-aliasing of the preview RGB (one of :data:`PREVIEW_AA_CHOICES`).
     """
 
     width: int
@@ -99,6 +104,7 @@ class RenderJob:
     samples: int = 16
     denoise: bool = True
     device: str = "auto"
+    preview_aa: str = PREVIEW_AA
 
     @property
     def n_frames(self) -> int:
@@ -117,6 +123,8 @@ class RenderJob:
             raise HCMInputError(f"RenderJob.quality: expected one of {QUALITIES}, got {self.quality!r}")
         if self.device not in DEVICES:
             raise HCMInputError(f"RenderJob.device: expected one of {DEVICES}, got {self.device!r}")
+        if self.preview_aa not in PREVIEW_AA_CHOICES:
+            raise HCMInputError(f"RenderJob.preview_aa: expected one of {PREVIEW_AA_CHOICES}, got {self.preview_aa!r}")
         if not isinstance(self.samples, (int, np.integer)) or self.samples < 1:
             raise HCMInputError(f"RenderJob.samples: expected an int >= 1, got {self.samples!r}")
         for name, img in self.textures.items():
@@ -370,7 +378,7 @@ def _set_rgb_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
     if job.lighting is not None:  # turn the studio light towards the sun's azimuth
         x, y, _ = job.lighting.sun_direction
         shading.studiolight_rotate_z = float(np.arctan2(y, x))
-    scene.display.render_aa = PREVIEW_AA
+    scene.display.render_aa = job.preview_aa
     scene.world.color = tuple(scene.world["sky_mean"])  # Workbench's background: the sky's mean
 
 
@@ -510,7 +518,7 @@ def save_job(job: RenderJob, path: str | Path) -> None:
     options = {"width": int(job.width), "height": int(job.height), "meshes": meshes, "textures": names,
                "world_color": [float(c) for c in job.world_color], "quality": job.quality,
                "samples": int(job.samples), "denoise": bool(job.denoise), "device": job.device,
-               "lighting": None if job.lighting is None else job.lighting.to_dict()}
+               "preview_aa": job.preview_aa, "lighting": None if job.lighting is None else job.lighting.to_dict()}
     from hcm.io.atomic import write_npz
 
     arrays["options"] = np.array(json.dumps(options))
@@ -535,7 +543,7 @@ def load_job(path: str | Path) -> RenderJob:
     return RenderJob(o["width"], o["height"], d["K"], d["R_cw"], d["t_cw"], meshes, tuple(o["world_color"]),
                      {name: d[f"texture{t}"] for t, name in enumerate(o["textures"])},
                      None if o["lighting"] is None else Lighting.from_dict(o["lighting"]),
-                     o["quality"], o["samples"], o["denoise"], o["device"])
+                     o["quality"], o["samples"], o["denoise"], o["device"], o.get("preview_aa", PREVIEW_AA))
 
 
 def main(argv: list[str] | None = None) -> None:  # pragma: no cover - bpy

@@ -17,7 +17,6 @@ applied; Blender ``unit_settings.scale_length`` applied). ``UserScene`` answers 
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import subprocess
@@ -33,6 +32,7 @@ from scipy.spatial import cKDTree
 from generator.scenes.model import NavGrid
 from generator.scenes.navigation import BODY_HEIGHTS, margin_field
 from hcm.errors import HCMInputError
+from hcm.io.atomic import file_sha256
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 BLEND_SUFFIXES = (".blend",)
@@ -334,14 +334,6 @@ class ObstacleField:
 
 
 # --------------------------------------------------------------------------------------------- scene
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _check(a, width: int, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != width:

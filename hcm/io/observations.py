@@ -87,6 +87,8 @@ def write_observations(seq_dir: str | Path, obs: SequenceObservations) -> None:
         if s.registered is not None:
             slam["registered"] = np.asarray(s.registered, dtype=bool)
         write_npz(seq_dir / "slam.npz", {k: np.asarray(v) for k, v in slam.items()})
+    else:  # an earlier run's cameras would not belong to these observations
+        (seq_dir / "slam.npz").unlink(missing_ok=True)
     write_json(seq_dir / "meta.json", obs.meta)
 
 

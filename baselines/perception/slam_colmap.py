@@ -1,0 +1,283 @@
+"""A real SLAM on the rendered frames: COLMAP (``pycolmap``) SIFT features, sequential matching and
+incremental mapping, with the dataset's per-frame intrinsics held fixed and features on people masked
+out with the tracker's boxes.
+
+The boundary conventions live here and nowhere else:
+
+- COLMAP's pixel origin is the corner of the top-left pixel (its centre is (0.5, 0.5)); DESIGN §3
+  puts pixel centres at integers. Principal points go in with +0.5 and observations come out with -0.5.
+- COLMAP's world is arbitrary in scale, orientation and origin. The result is re-expressed in the
+  first camera's frame (DESIGN §6: ``x_slam = R_cw[0] x + t_cw[0]``), scale left as COLMAP found it.
+
+A sequence COLMAP builds no model of raises :class:`ColmapFailed`: structure from motion needs
+parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not register (in the largest model) get a pose interpolated between the nearest
+registered frames (slerp of the orientation, linear in the centre; held before the first and after the
+last) and ``registered[t] = False``. COLMAP's results vary from run to run even with its seed set and
+one thread (RANSAC, the mapper's choices), so the observations it gives are not byte-repeatable.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from hcm.errors import HCMInputError
+from hcm.io.observations import Slam
+
+
+class ColmapFailed(RuntimeError):
+    """COLMAP built no model of a sequence (no parallax: a panning or static camera; or too little texture)."""
+
+
+#: COLMAP's pixel centre offset relative to DESIGN §3's.
+COLMAP_PIXEL_OFFSET = 0.5
+
+
+def to_colmap_pixels(uv: np.ndarray) -> np.ndarray:
+    """DESIGN §3 pixel coordinates ``(..., 2)`` (centres at integers) → COLMAP's (centres at +0.5)."""
+    return np.asarray(uv, dtype=np.float64) + COLMAP_PIXEL_OFFSET
+
+
+def from_colmap_pixels(xy: np.ndarray) -> np.ndarray:
+    """COLMAP pixel coordinates ``(..., 2)`` → DESIGN §3's."""
+    return np.asarray(xy, dtype=np.float64) - COLMAP_PIXEL_OFFSET
+
+
+@dataclass(frozen=True)
+class ColmapOptions:
+    """The COLMAP settings ``hcm-perceive --slam colmap`` uses (recorded in ``meta.json``).
+
+    ``peak_threshold`` is below SIFT's default (0.0067) because the renders' textures are low in
+    contrast: at the default, 640×360 frames gave about 60 features each and no model
+    (docs/perception.md). ``init_min_tri_angle`` is relaxed from 16° because a handheld or tracking
+    camera moves a metre or so in a short clip, a few degrees of parallax on a scene 5 m away.
+    """
+
+    peak_threshold: float = 0.002
+    max_num_features: int = 4096
+    overlap: int = 10
+    init_min_tri_angle: float = 4.0
+    init_min_num_inliers: int = 50
+    #: Pixels added around every person box in the feature mask.
+    box_margin_px: float = 4.0
+    #: Incremental mapping is run again (another seed) while its largest model registers fewer than
+    #: this share of the frames, at most ``mapping_attempts`` times; the best model is kept.
+    min_registered_share: float = 0.9
+    mapping_attempts: int = 3
+    num_threads: int = -1
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def person_mask(width: int, height: int, boxes: np.ndarray, *, margin_px: float) -> np.ndarray:
+    """COLMAP feature mask ``(H, W)`` uint8: 0 (no features) inside any of ``boxes (N, 4)``
+    (x0, y0, x1, y1, pixel edges) grown by ``margin_px``, 255 elsewhere."""
+    mask = np.full((height, width), 255, dtype=np.uint8)
+    for x0, y0, x1, y1 in np.asarray(boxes, dtype=np.float64).reshape(-1, 4):
+        if not np.all(np.isfinite([x0, y0, x1, y1])):
+            continue
+        c0 = int(np.clip(np.floor(x0 + 0.5 - margin_px), 0, width))
+        c1 = int(np.clip(np.ceil(x1 + 0.5 + margin_px), 0, width))
+        r0 = int(np.clip(np.floor(y0 + 0.5 - margin_px), 0, height))
+        r1 = int(np.clip(np.ceil(y1 + 0.5 + margin_px), 0, height))
+        mask[r0:r1, c0:c1] = 0
+    return mask
+
+
+def fill_unregistered(R_wc: np.ndarray, C: np.ndarray, registered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Poses of unregistered frames from their registered neighbours.
+
+    Args:
+        R_wc: ``(T, 3, 3)`` camera-to-world rotations, valid where ``registered``.
+        C: ``(T, 3)`` camera centres, valid where ``registered``.
+        registered: ``(T,)`` bool, at least one True.
+
+    Returns:
+        ``R_wc (T, 3, 3)`` and ``C (T, 3)``: slerp / linear between registered frames, held before the
+        first and after the last; registered frames unchanged.
+    """
+    reg = np.flatnonzero(registered)
+    if len(reg) == 0:
+        raise ValueError("fill_unregistered: no registered frame")
+    T = len(registered)
+    t = np.clip(np.arange(T, dtype=np.float64), reg[0], reg[-1])
+    R_out, C_out = np.array(R_wc, dtype=np.float64), np.array(C, dtype=np.float64)
+    missing = ~np.asarray(registered, dtype=bool)
+    if not missing.any():
+        return R_out, C_out
+    if len(reg) == 1:
+        R_out[missing], C_out[missing] = R_wc[reg[0]], C[reg[0]]
+        return R_out, C_out
+    slerp = Slerp(reg.astype(np.float64), Rotation.from_matrix(R_wc[reg]))
+    R_out[missing] = slerp(t[missing]).as_matrix()
+    for k in range(3):
+        C_out[missing, k] = np.interp(t[missing], reg, C[reg, k])
+    return R_out, C_out
+
+
+def _import_pycolmap():
+    try:
+        import pycolmap
+    except ImportError as e:  # pragma: no cover - a dependency of the project
+        raise HCMInputError(f"--slam colmap needs pycolmap (pip install pycolmap): {e}") from None
+    return pycolmap
+
+
+def _write_inputs(rgb_paths: Sequence[Path], boxes: Sequence[np.ndarray], work: Path, width: int, height: int,
+                  options: ColmapOptions) -> tuple[Path, Path, list[str]]:
+    from PIL import Image
+
+    img_dir, mask_dir = work / "images", work / "masks"
+    img_dir.mkdir(parents=True)
+    mask_dir.mkdir()
+    names = []
+    for i, (src, b) in enumerate(zip(rgb_paths, boxes)):
+        if not Path(src).is_file():
+            raise HCMInputError(f"{src}: rendered frame {i} not found (--slam colmap runs on the RGB frames)")
+        name = f"{i:06d}.png"
+        (img_dir / name).symlink_to(Path(src).resolve())
+        Image.fromarray(person_mask(width, height, b, margin_px=options.box_margin_px)).save(mask_dir / f"{name}.png")
+        names.append(name)
+    return img_dir, mask_dir, names
+
+
+def _pinhole(K: np.ndarray) -> list[float]:
+    cx, cy = to_colmap_pixels(K[:2, 2])
+    return [float(K[0, 0]), float(K[1, 1]), float(cx), float(cy)]
+
+
+def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndarray], work_dir: Path, *,
+               width: int, height: int, options: ColmapOptions = ColmapOptions()) -> tuple[Slam, dict]:
+    """COLMAP SLAM of one sequence.
+
+    Args:
+        rgb_paths: the T rendered frames, in order.
+        K: ``(T, 3, 3)`` per-frame intrinsics (DESIGN §3), held fixed in COLMAP.
+        boxes: per frame, ``(n_t, 4)`` person boxes whose pixels get no features.
+        work_dir: scratch folder (created; removed first if it exists).
+        width, height: frame size in pixels.
+
+    Returns:
+        The :class:`Slam` (first camera at the origin, COLMAP's scale, ``registered`` per frame) and a
+        report for ``meta.json`` (registered frames, models, points, seconds per stage, options).
+    """
+    pycolmap = _import_pycolmap()
+    T = len(rgb_paths)
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (T, 3, 3):
+        raise HCMInputError(f"run_colmap: expected K of shape ({T}, 3, 3) for {T} frames, got {K.shape}")
+    if len(boxes) != T:
+        raise HCMInputError(f"run_colmap: expected person boxes for {T} frames, got {len(boxes)}")
+    work = Path(work_dir)
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    img_dir, mask_dir, names = _write_inputs(rgb_paths, boxes, work, width, height, options)
+    pycolmap.set_random_seed(int(options.seed))
+    constant_K = bool(np.allclose(K, K[0], rtol=0.0, atol=1e-9))
+    db_path = work / "database.db"
+    reader = pycolmap.ImageReaderOptions(camera_model="PINHOLE", camera_params=",".join(map(repr, _pinhole(K[0]))),
+                                         mask_path=str(mask_dir))
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = options.num_threads
+    extraction.sift.peak_threshold = options.peak_threshold
+    extraction.sift.max_num_features = options.max_num_features
+    timings = {}
+    t0 = time.perf_counter()
+    mode = pycolmap.CameraMode.SINGLE if constant_K else pycolmap.CameraMode.PER_IMAGE
+    pycolmap.extract_features(db_path, img_dir, image_names=names, camera_mode=mode, reader_options=reader,
+                              extraction_options=extraction, device=pycolmap.Device.cpu)
+    if not constant_K:  # a dolly zoom: every frame its own camera with its own focal length
+        db = pycolmap.Database.open(db_path)
+        for image in db.read_all_images():
+            cam = db.read_camera(image.camera_id)
+            cam.params = _pinhole(K[int(image.name[:6])])
+            db.update_camera(cam)
+        db.close()
+    timings["features"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pairing = pycolmap.SequentialPairingOptions()
+    pairing.overlap = options.overlap
+    pairing.loop_detection = False  # needs a vocabulary tree (a download); clips are short
+    pycolmap.match_sequential(db_path, pairing_options=pairing, device=pycolmap.Device.cpu)
+    timings["matching"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = options.num_threads
+    mapping.random_seed = int(options.seed)
+    # The intrinsics are known exactly: nothing of the camera is refined.
+    mapping.ba_refine_focal_length = False
+    mapping.ba_refine_principal_point = False
+    mapping.ba_refine_extra_params = False
+    mapping.mapper.abs_pose_refine_focal_length = False
+    mapping.mapper.abs_pose_refine_extra_params = False
+    mapping.mapper.init_min_tri_angle = options.init_min_tri_angle
+    mapping.mapper.init_min_num_inliers = options.init_min_num_inliers
+    # The mapper's choices are random (RANSAC, the initial pair): a run that splits the clip into several
+    # models is tried again with another seed, and the model registering most frames wins.
+    best, tries = None, []
+    for attempt in range(max(1, options.mapping_attempts)):
+        mapping.random_seed = int(options.seed) + attempt
+        pycolmap.set_random_seed(int(options.seed) + attempt)
+        models = pycolmap.incremental_mapping(db_path, img_dir, work / f"sparse{attempt}", options=mapping)
+        tries.append({str(k): int(r.num_reg_images()) for k, r in models.items()})
+        for rec in models.values():
+            if best is None or rec.num_reg_images() > best.num_reg_images():
+                best = rec
+        if best is not None and best.num_reg_images() >= options.min_registered_share * T:
+            break
+    timings["mapping"] = time.perf_counter() - t0
+    report = {"tool": f"pycolmap {pycolmap.__version__}", "options": options.to_dict(), "constant_intrinsics": constant_K,
+              "models": tries[-1], "mapping_attempts": tries,
+              "seconds": {k: round(v, 2) for k, v in timings.items()}}
+    if best is None:
+        raise ColmapFailed(f"COLMAP built no model of the {T} frames in {Path(rgb_paths[0]).parent} "
+                           "(no parallax, as with a panning or static camera, or too little texture)")
+    slam = _slam_from_reconstruction(best, T)
+    report["registered"] = int(slam.registered.sum())
+    report["points"] = len(slam.points)
+    return slam, report
+
+
+def _slam_from_reconstruction(rec, T: int) -> Slam:
+    R_cw = np.tile(np.eye(3), (T, 1, 1))
+    t_cw = np.zeros((T, 3))
+    registered = np.zeros(T, dtype=bool)
+    frame_of = {}
+    for image_id, image in rec.images.items():
+        if not image.has_pose:
+            continue
+        f = int(image.name[:6])
+        pose = image.cam_from_world()
+        R_cw[f] = pose.rotation.matrix()
+        t_cw[f] = pose.translation
+        registered[f] = True
+        frame_of[image_id] = f
+    R_wc = np.swapaxes(R_cw, -1, -2)
+    C = -np.einsum("tji,tj->ti", R_cw, t_cw)
+    R_wc, C = fill_unregistered(R_wc, C, registered)
+    # Into the first camera's frame: x_slam = R0 x + t0, with (R0, t0) frame 0's (possibly filled) pose.
+    R0 = R_wc[0].T
+    t0 = -R0 @ C[0]
+    R_wc_slam = R0 @ R_wc
+    t_wc_slam = C @ R0.T + t0
+    point_ids = sorted(rec.points3D)
+    index = {pid: i for i, pid in enumerate(point_ids)}
+    xyz = np.array([rec.points3D[pid].xyz for pid in point_ids], dtype=np.float64).reshape(-1, 3)
+    points = xyz @ R0.T + t0
+    obs = []
+    for image_id, f in frame_of.items():
+        for p2d in rec.images[image_id].points2D:
+            if p2d.has_point3D():
+                obs.append((f, index[p2d.point3D_id], *p2d.xy))
+    point_obs = np.array(sorted(obs), dtype=np.float64).reshape(-1, 4)
+    point_obs[:, 2:] = from_colmap_pixels(point_obs[:, 2:])
+    return Slam(R_wc=R_wc_slam, t_wc=t_wc_slam, points=points, point_obs=point_obs, registered=registered)

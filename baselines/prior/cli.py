@@ -1,0 +1,134 @@
+"""``hcm-train-prior``: train the motion prior, or evaluate weights on motion files.
+
+    hcm-train-prior [--motions builtin[,PATH...]] [--clips N] [--size S] [--epochs N] [--seed S] --out prior.pt
+    hcm-train-prior --evaluate MOTION.npz... [--weights W] [--fit-steps 300]
+
+Training is seeded and resumable: a rerun with the same arguments continues from ``OUT.ckpt``
+(Ctrl-C writes it and exits 130). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
+one row per motion (frames, round-trip MPJPE of encode → decode with the true translation, latent-fit
+MPJPE after ``--fit-steps`` Adam steps on z; mm, means over the clip's windows) and as the last line
+``mean roundtrip_mm X fit_mm Y`` (means over the motions). Motions: HCM ``motion.npz``, AMASS
+``.npz``, CMU ``.amc`` (its ``.asf`` beside it) or ``.bvh``. Exit 0 ok, 2 bad input (one line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hcm.errors import FormatError, HCMInputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
+        print(f"hcm-train-prior: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from .train import TrainConfig
+
+    d = TrainConfig()
+    ap = _Parser(prog="hcm-train-prior", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--motions", default=d.motions, help="builtin and/or folders, comma-separated (default builtin)")
+    ap.add_argument("--clips", type=int, default=d.clips, help=f"procedural train clips (default {d.clips})")
+    ap.add_argument("--size", default=d.size, help=f"decoder size s, m or l (default {d.size})")
+    ap.add_argument("--epochs", type=int, default=d.epochs, help=f"passes over the windows (default {d.epochs})")
+    ap.add_argument("--seed", type=int, default=d.seed)
+    ap.add_argument("--batch", type=int, default=d.batch)
+    ap.add_argument("--lr", type=float, default=d.lr)
+    ap.add_argument("--logvar-init", type=float, default=d.logvar_init,
+                    help=f"initial bias of the encoders' log-variance (default {d.logvar_init:g})")
+    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
+    ap.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
+    ap.add_argument("--out", type=Path, help="weights file to write (.pt)")
+    ap.add_argument("--evaluate", nargs="+", type=Path, metavar="MOTION", help="motion files to evaluate")
+    ap.add_argument("--weights", type=Path, help="weights for --evaluate (default: the shipped prior)")
+    ap.add_argument("--fit-steps", type=int, default=300, help="latent-fit Adam steps for --evaluate")
+    return ap
+
+
+def read_motion(path: Path):
+    """A motion file of any supported format (HCM motion.npz first, then by extension)."""
+    from hcm.motion.cli import convert
+    from hcm.motion.core import MOTION_KEYS, load_motion
+
+    if not path.is_file():
+        raise HCMInputError(f"{path}: no such file")
+    if path.suffix.lower() == ".npz":
+        import numpy as np
+
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                keys = set(f.files)
+        except Exception as e:  # noqa: BLE001 - not a readable npz at all
+            raise FormatError(path, None, "a .npz motion file", f"unreadable ({type(e).__name__})") from None
+        if set(MOTION_KEYS) <= keys:
+            return load_motion(path)
+    return convert(path)
+
+
+def evaluate(paths: list[Path], *, weights: Path | None, fit_steps: int) -> int:
+    import torch
+
+    from .api import MotionPrior
+    from .data import at_fps
+    from .evaluate import evaluation_windows, latent_fit_mpjpe, roundtrip_mpjpe
+
+    if fit_steps < 0:
+        raise HCMInputError(f"--fit-steps: expected an integer >= 0, got {fit_steps}")
+    motions = [at_fps(read_motion(p)) for p in paths]  # read all first: a bad file fails before any work
+    prior = MotionPrior.load(weights)
+    rt_all, fit_all = [], []
+    print(f"{'motion':40s} {'frames':>7s} {'roundtrip_mm':>13s} {'fit_mm':>8s}")
+    for path, motion in zip(paths, motions):
+        ws = evaluation_windows(motion, rest_joints=prior.rest_joints)
+        if len(ws) == 0:
+            raise HCMInputError(f"{path}: {motion.n_frames} frames at 30 fps; expected at least {prior.window}")
+        with torch.no_grad():
+            rt = float(roundtrip_mpjpe(prior, ws).mean())
+        fit = float(latent_fit_mpjpe(prior, ws, steps=fit_steps).mean())
+        rt_all.append(rt)
+        fit_all.append(fit)
+        print(f"{path!s:40s} {motion.n_frames:7d} {rt:13.1f} {fit:8.1f}", flush=True)
+    print(f"mean roundtrip_mm {sum(rt_all) / len(rt_all):.1f} fit_mm {sum(fit_all) / len(fit_all):.1f}")
+    return 0
+
+
+def train(args: argparse.Namespace) -> int:
+    import torch
+
+    from .train import TrainConfig, train_prior
+
+    if args.out is None:
+        raise HCMInputError("--out: expected the weights file to write (prior.pt), or --evaluate MOTION...")
+    if args.threads < 1:
+        raise HCMInputError(f"--threads: expected an integer >= 1, got {args.threads}")
+    for src in [s.strip() for s in args.motions.split(",") if s.strip()]:
+        if src != "builtin" and not Path(src).is_dir():
+            raise HCMInputError(f"--motions: {src!r} is neither 'builtin' nor a folder of motions")
+    config = TrainConfig(motions=args.motions, clips=args.clips, size=args.size, epochs=args.epochs,
+                         seed=args.seed, batch=args.batch, lr=args.lr, logvar_init=args.logvar_init)
+    torch.set_num_threads(args.threads)
+    out = train_prior(config, out=args.out, resume=not args.no_resume, progress=True)
+    print(f"{out}: written ({out.with_suffix('.json').name} beside it)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.evaluate:
+            return evaluate(list(args.evaluate), weights=args.weights, fit_steps=args.fit_steps)
+        return train(args)
+    except HCMInputError as e:
+        print(f"hcm-train-prior: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hcm-train-prior: interrupted (the checkpoint is kept; rerun to resume)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""Training of the motion prior: losses, schedules, a tiny run lowers its loss, resume is exact, no test split."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+
+from baselines.prior import train as T
+from baselines.prior.data import builtin_motions, mid_rest_joints, motion_windows
+from hcm.errors import HCMInputError
+from hcm.io.atomic import file_sha256
+from hcm.torch_geometry import axis_angle_to_matrix
+
+TINY = T.TrainConfig(clips=2, size="t", epochs=8, batch=2, lr=3e-3, warmup=2, train_frames=16,
+                     trans_channels=16, trans_layers=1, trans_kernel=5, checkpoint_every=4)
+
+
+@pytest.fixture(scope="module")
+def windows():
+    return motion_windows(builtin_motions(2, seed=0, n_frames=160), rest_joints=mid_rest_joints(), stride=16)
+
+
+def test_geodesic_angle_and_gradient_at_identity():
+    aa = torch.tensor([[0.0, 0.0, 0.3], [1.0, 0.5, -0.2], [0.0, 3.0, 0.0]])
+    R = axis_angle_to_matrix(aa)
+    ang = T.geodesic(R, torch.eye(3).expand(3, 3, 3))
+    assert torch.allclose(ang, aa.norm(dim=-1), atol=1e-5)
+    x = torch.zeros(1, 3, requires_grad=True)
+    T.geodesic(axis_angle_to_matrix(x), torch.eye(3)[None]).sum().backward()
+    assert torch.isfinite(x.grad).all()
+
+
+def test_schedules():
+    c = replace(TINY, kl_weight=1e-5, kl_cycles=2)
+    w = [T.kl_weight_at(s, 100, c) for s in range(100)]
+    assert w[0] == 0 and max(w) == pytest.approx(1e-5) and w[49] == pytest.approx(1e-5) and w[50] == 0
+    lr = [T.lr_at(s, 100, 1e-3, 1e-5, 10) for s in range(100)]
+    assert lr[9] == pytest.approx(1e-3) and lr[-1] < 2e-5 and all(a >= b for a, b in zip(lr[9:], lr[10:]))
+
+
+def test_config_round_trip_and_validation():
+    assert T.TrainConfig.from_dict(TINY.to_dict()) == TINY
+    with pytest.raises(HCMInputError, match="size"):
+        T.TrainConfig(size="xxl")
+    with pytest.raises(HCMInputError, match="epochs"):
+        T.TrainConfig(epochs=0)
+    with pytest.raises(HCMInputError, match="unknown"):
+        T.TrainConfig.from_dict({"bogus": 1})
+
+
+def test_tiny_run_lowers_its_loss(windows, tmp_path: Path):
+    out = T.train_prior(TINY, out=tmp_path / "p.pt", progress=False, windows=windows)
+    assert out == tmp_path / "p.pt" and out.is_file() and not out.with_suffix(".ckpt").exists()
+    rec = json.loads(out.with_suffix(".json").read_text())
+    assert rec["sha256"] == file_sha256(out) and rec["train_config"] == TINY.to_dict()
+    # The loss on the whole training set, before and after (no sampling noise: z = mu, all frames).
+    vae0, _ = T.build_models(TINY)
+    from baselines.prior.api import MotionPrior
+
+    prior = MotionPrior.load(out)
+    with torch.no_grad():
+        l0, _ = T.vae_loss(vae0, windows, TINY, kl_w=0.0, generator=None, sample=False)
+        l1, _ = T.vae_loss(prior.vae, windows, TINY, kl_w=0.0, generator=None, sample=False)
+    assert float(l1) < 0.7 * float(l0), (float(l0), float(l1))
+
+
+def test_resume_equals_uninterrupted(windows, tmp_path: Path):
+    cfg = replace(TINY, epochs=3)  # 3 epochs x 3 steps (6 windows, batch 2)
+    full = T.train_prior(cfg, out=tmp_path / "full.pt", progress=False, windows=windows)
+    part = tmp_path / "part.pt"
+    ck = T.train_prior(cfg, out=part, progress=False, windows=windows, max_steps=5)
+    assert ck == part.with_suffix(".ckpt") and not part.exists()
+    assert torch.load(ck, weights_only=True)["step"] == 5
+    T.train_prior(cfg, out=part, progress=False, windows=windows)
+    a = torch.load(full, weights_only=True)
+    b = torch.load(part, weights_only=True)
+    for key in ("vae", "translation"):
+        for k in a[key]:
+            assert torch.equal(a[key][k], b[key][k]), (key, k)
+    # Another config does not resume from a foreign checkpoint.
+    T.train_prior(cfg, out=tmp_path / "x.pt", progress=False, windows=windows, max_steps=3)
+    other = replace(cfg, seed=1)
+    T.train_prior(other, out=tmp_path / "x.pt", progress=False, windows=windows, max_steps=2)
+    assert torch.load(tmp_path / "x.ckpt", weights_only=True)["step"] == 2
+
+
+def test_test_split_never_trains(windows, tmp_path: Path):
+    test_motion = builtin_motions(1, seed=0, n_frames=160, split="test")
+    test_ws = motion_windows(test_motion, rest_joints=mid_rest_joints(), split=None)
+    with pytest.raises(AssertionError, match="test-split"):
+        T.assert_train_only(test_ws)
+    with pytest.raises(AssertionError, match="test-split"):
+        T.train_prior(TINY, out=tmp_path / "t.pt", progress=False, windows=test_ws)
+    T.assert_train_only(windows)
+
+
+def test_training_windows_cache(tmp_path: Path, monkeypatch):
+    monkeypatch.setattr(T, "CACHE_DIR", tmp_path)
+    cfg = replace(TINY, clips=1, clip_frames=130)
+    a = T.training_windows(cfg)
+    assert len(list(tmp_path.glob("windows-*.pt"))) == 1
+    b = T.training_windows(cfg)
+    assert torch.equal(a.local_rot, b.local_rot) and a.ids == b.ids
+    assert all(not math.isnan(float(x)) for x in a.joints.flatten()[:10])

@@ -1,0 +1,126 @@
+"""COLMAP SLAM (``hcm-perceive --slam colmap``): the pure helpers, and COLMAP on a short generated
+sequence (registered frames, Sim(3) ATE against the path length, the pixel convention of the points)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.perceive_cli import main as perceive_main
+from baselines.perception.slam_colmap import (
+    fill_unregistered,
+    from_colmap_pixels,
+    person_mask,
+    to_colmap_pixels,
+)
+from hcm.geometry import axis_angle_to_matrix, camera_centers, umeyama
+from hcm.io.dataset import Dataset
+from hcm.io.observations import read_observations
+
+
+def test_colmap_pixel_convention():
+    """A blob centred on the pixel (30, 20) of DESIGN §3 is where COLMAP's SIFT puts (30.5, 20.5)."""
+    pycolmap = pytest.importorskip("pycolmap")
+    v, u = np.mgrid[0:64, 0:96]
+    img = (0.2 + 0.7 * np.exp(-((u - 30) ** 2 + (v - 20) ** 2) / (2 * 2.5**2))).astype(np.float32)
+    extractor = pycolmap.FeatureExtractor.create(pycolmap.FeatureExtractionOptions(), device=pycolmap.Device.cpu)
+    keypoints, _ = extractor.extract_from_float32_array(img)
+    xy = np.array([[k.x, k.y] for k in keypoints])
+    assert len(xy) >= 1
+    assert np.allclose(from_colmap_pixels(xy), [30.0, 20.0], atol=0.02)
+    assert np.allclose(to_colmap_pixels(from_colmap_pixels(xy)), xy)
+
+
+def test_person_mask_covers_boxes_with_margin():
+    m = person_mask(20, 10, np.array([[4.5, 2.5, 8.5, 5.5]]), margin_px=1.0)
+    assert m.dtype == np.uint8 and m.shape == (10, 20)
+    # Pixel edges 4.5..8.5 are the pixel columns 5..8; one pixel of margin adds columns 4 and 9.
+    assert np.all(m[2:7, 4:10] == 0)
+    assert np.all(m[:, :4] == 255) and np.all(m[:, 10:] == 255) and np.all(m[7:] == 255) and np.all(m[:2] == 255)
+    assert np.all(person_mask(20, 10, np.zeros((0, 4)), margin_px=3.0) == 255)
+    assert np.all(person_mask(20, 10, np.array([[-50.0, -50.0, 50.0, 50.0]]), margin_px=0.0) == 0)
+
+
+def test_fill_unregistered_interpolates_and_holds():
+    T = 7
+    R = axis_angle_to_matrix(np.stack([np.zeros(T), np.zeros(T), np.linspace(0, 0.6, T)], -1))
+    C = np.stack([np.arange(T, dtype=float), np.zeros(T), np.ones(T)], -1)
+    reg = np.array([False, True, True, False, False, True, False])
+    garbage_R, garbage_C = R.copy(), C.copy()
+    garbage_R[~reg], garbage_C[~reg] = np.eye(3), 99.0
+    R_out, C_out = fill_unregistered(garbage_R, garbage_C, reg)
+    assert np.allclose(R_out[1:6], R[1:6], atol=1e-12) and np.allclose(C_out[1:6], C[1:6])  # slerp/linear is exact here
+    assert np.allclose(R_out[0], R[1]) and np.allclose(C_out[0], C[1])  # held before the first
+    assert np.allclose(R_out[6], R[5]) and np.allclose(C_out[6], C[5])  # and after the last
+    with pytest.raises(ValueError):
+        fill_unregistered(R, C, np.zeros(T, dtype=bool))
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory) -> Path:
+    """One handheld sequence, 40 frames at 640×360 (COLMAP needs the resolution for enough features)."""
+    out = tmp_path_factory.mktemp("colmap") / "ds"
+    r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--n", "1", "--seed", "0",
+                        "--frames", "40", "--resolution", "640x360", "--quality", "preview", "--camera", "handheld",
+                        "--workers", "1", "--no-usd"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+@pytest.mark.slow
+def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
+    obs_dir = tmp_path / "obs"
+    assert perceive_main([str(rendered), "--out", str(obs_dir), "--slam", "colmap"]) == 0
+    seq = Dataset(rendered).sequence("seq_00000")
+    obs = read_observations(obs_dir / "seq_00000", n_frames=seq.n_frames)
+    slam = obs.slam
+    assert obs.meta["slam"]["source"].startswith("COLMAP")
+    assert slam.registered.mean() >= 0.8
+    assert np.allclose(slam.R_wc[0], np.eye(3), atol=1e-9) and np.allclose(slam.t_wc[0], 0.0, atol=1e-9)
+    C_gt = camera_centers(seq.camera.R_cw, seq.camera.t_cw)
+    reg = slam.registered
+    s, R, t = umeyama(slam.t_wc[reg], C_gt[reg], with_scale=True)
+    ate = np.linalg.norm(s * slam.t_wc[reg] @ R.T + t - C_gt[reg], axis=1).mean()
+    path = np.linalg.norm(np.diff(C_gt, axis=0), axis=1).sum()
+    assert ate < 0.05 * path, (ate, path)
+    # The points, seen from the SLAM cameras with the dataset's intrinsics, land on their observations
+    # (pixel centres at integers: a half-pixel slip of the COLMAP boundary would show here).
+    f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
+    X = np.einsum("nji,nj->ni", slam.R_wc[f], slam.points[i] - slam.t_wc[f])   # camera frame
+    K = seq.camera.K[f]
+    uv = np.stack([K[:, 0, 0] * X[:, 0] / X[:, 2] + K[:, 0, 2], K[:, 1, 1] * X[:, 1] / X[:, 2] + K[:, 1, 2]], -1)
+    err = np.linalg.norm(uv - slam.point_obs[:, 2:], axis=1)
+    assert len(err) > 1000 and np.median(err) < 1.0
+    assert abs(np.median(uv - slam.point_obs[:, 2:], axis=0)).max() < 0.1
+    # No feature of the tracked people: no observation inside a track box.
+    for tr in obs.tracks:
+        for frame, (x0, y0, x1, y1) in zip(tr.frames, tr.bbox):
+            o = slam.point_obs[slam.point_obs[:, 0] == frame]
+            inside = (o[:, 2] > x0) & (o[:, 2] < x1) & (o[:, 3] > y0) & (o[:, 3] < y1)
+            assert not inside.any()
+
+
+@pytest.mark.slow
+def test_no_parallax_gives_no_slam_and_exit_1(rendered, tmp_path, capsys):
+    """Every frame the same picture (a static camera, no parallax): COLMAP builds no model; the sequence
+    keeps its tracks, gets no slam.npz, says why in meta.json, and the command exits 1."""
+    import json
+    import shutil
+
+    ds = tmp_path / "still"
+    shutil.copytree(rendered, ds)
+    frames = sorted((ds / "seq_00000" / "rgb").glob("*.png"))
+    for f in frames[1:]:
+        shutil.copyfile(frames[0], f)
+    obs_dir = tmp_path / "obs"
+    assert perceive_main([str(ds), "--out", str(obs_dir), "--slam", "colmap"]) == 1
+    assert "no slam.npz" in capsys.readouterr().err
+    assert (obs_dir / "seq_00000" / "tracks.npz").is_file() and not (obs_dir / "seq_00000" / "slam.npz").exists()
+    meta = json.loads((obs_dir / "seq_00000" / "meta.json").read_text())
+    assert "no model" in meta["slam"]["failed"] and meta["slam"]["source"].startswith("COLMAP")
+    assert read_observations(obs_dir / "seq_00000", n_frames=40).slam is None
+    assert not any(p.name.startswith(".colmap") for p in obs_dir.iterdir())  # scratch removed
