@@ -54,8 +54,7 @@ class ColmapOptions:
     """The COLMAP settings ``hcm-perceive --slam colmap`` uses (recorded in ``meta.json``).
 
     ``peak_threshold`` is below SIFT's default (0.0067) because the renders' textures are low in
-    contrast: at the default, 640×360 frames gave about 60 features each and no model
-    (docs/perception.md). ``init_min_tri_angle`` is relaxed from 16° because a handheld or tracking
+    contrast, so the default finds few features on them (docs/perception.md). ``init_min_tri_angle`` is relaxed from 16° because a handheld or tracking
     camera moves a metre or so in a short clip, a few degrees of parallax on a scene 5 m away.
     """
 
