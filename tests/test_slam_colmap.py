@@ -62,10 +62,12 @@ def test_fill_unregistered_interpolates_and_holds():
 
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory) -> Path:
-    """One handheld sequence, 40 frames at 640×360 (COLMAP needs the resolution for enough features)."""
+    """One arc-camera sequence, 40 frames at 640×360 (COLMAP needs the resolution for enough features).
+    An arc gives parallax to spare; on a handheld clip of 0.8 m the ATE share varied from run to run
+    between about 1% and 12% (one CI run failed the 5% check), which makes a flaky test."""
     out = tmp_path_factory.mktemp("colmap") / "ds"
     r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--n", "1", "--seed", "0",
-                        "--frames", "40", "--resolution", "640x360", "--quality", "preview", "--camera", "handheld",
+                        "--frames", "40", "--resolution", "640x360", "--quality", "preview", "--camera", "arc",
                         "--workers", "1", "--no-usd"], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     return out
