@@ -1,10 +1,13 @@
 """COLMAP SLAM (``hcm-perceive --slam colmap``) on a rendered dataset: registered frames, Sim(3)-aligned
-ATE against the camera path length, and seconds per stage, per sequence, from one run.
+ATE against the camera path length, and seconds per stage, per sequence; with ``--repeats N`` each
+sequence is mapped N times, since COLMAP's result varies from run to run (the spread is the figure).
 
-    python benchmarks/colmap_slam.py DATASET [--obs OBS] [--sequences seq_00000 ...]
+    python benchmarks/colmap_slam.py DATASET [--obs OBS] [--repeats N] [--sequences seq_00000 ...]
+                                     [--contrast-sigma PX]
 
-Without ``--obs`` the observations are made in a temporary folder; with it, they are written there (or
-read from there when they exist already).
+Without ``--obs`` the observations are made in a temporary folder; with it, run k is written to
+``OBS/run{k}`` (or read from there when it exists already). ``--contrast-sigma 0`` gives COLMAP the
+frames as rendered (no local contrast normalisation), for comparison.
 """
 
 from __future__ import annotations
@@ -17,16 +20,29 @@ from pathlib import Path
 import numpy as np
 
 
+def ate_share(slam, seq) -> tuple[float, float]:
+    """Sim(3)-aligned ATE over the registered frames (m) and the ground-truth camera path length (m)."""
+    from hcm.geometry import camera_centers, umeyama
+
+    C_gt = camera_centers(seq.camera.R_cw, seq.camera.t_cw)
+    reg = slam.registered
+    s, R, t = umeyama(slam.t_wc[reg], C_gt[reg], with_scale=True)
+    ate = float(np.linalg.norm(s * slam.t_wc[reg] @ R.T + t - C_gt[reg], axis=1).mean())
+    return ate, float(np.linalg.norm(np.diff(C_gt, axis=0), axis=1).sum())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--obs", type=Path, default=None)
+    ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--sequences", nargs="*", default=None)
+    ap.add_argument("--contrast-sigma", type=float, default=None, help="ColmapOptions.contrast_sigma_px")
     args = ap.parse_args()
     import pycolmap
 
     from baselines.perception.perceive import perceive_dataset
-    from hcm.geometry import camera_centers, umeyama
+    from baselines.perception.slam_colmap import ColmapOptions
     from hcm.io.dataset import Dataset
     from hcm.io.observations import read_observations
 
@@ -35,31 +51,42 @@ def main() -> None:
     names = args.sequences or ds.sequence_names
     with tempfile.TemporaryDirectory(prefix="hcm-colmap-bench-") as tmp:
         obs_root = args.obs or Path(tmp)
-        todo = [n for n in names if not (obs_root / n / "meta.json").is_file()]
-        if todo:
-            perceive_dataset(args.dataset, obs_root, slam="colmap", sequences=todo)
-        print("| sequence | camera | frames | registered | path (m) | ATE (mm) | ATE / path | features, matching, mapping (s) |")
+        for k in range(args.repeats):
+            run = obs_root / f"run{k}"
+            todo = [n for n in names if not (run / n / "meta.json").is_file()]
+            if todo:
+                kw = {} if args.contrast_sigma is None else {"contrast_sigma_px": args.contrast_sigma}
+                perceive_dataset(args.dataset, run, slam="colmap", sequences=todo,
+                                 colmap_options=ColmapOptions(seed=k, **kw))
+        print(f"{args.repeats} run(s) per sequence, COLMAP seeds 0..{args.repeats - 1}\n")
+        print("| sequence | camera | frames | path (m) | runs with a model | registered (fewest) "
+              "| ATE / path: min, median, max | features, matching, mapping (s, median) |")
         print("|---|---|---|---|---|---|---|---|")
-        shares = []
+        medians = []
         for name in names:
             seq = ds.sequence(name, person_keys=("frames",))
             heuristic = seq.meta["camera"]["heuristic"]
-            meta = json.loads((obs_root / name / "meta.json").read_text())["slam"]
-            if "failed" in meta:
-                print(f"| {name} | {heuristic} | {seq.n_frames} | no model | — | — | — | — |")
+            shares, regs, secs, path = [], [], [], float("nan")
+            for k in range(args.repeats):
+                meta = json.loads((obs_root / f"run{k}" / name / "meta.json").read_text())["slam"]
+                if "failed" in meta:
+                    continue
+                obs = read_observations(obs_root / f"run{k}" / name, n_frames=seq.n_frames)
+                ate, path = ate_share(obs.slam, seq)
+                shares.append(ate / path)
+                regs.append(int(obs.slam.registered.sum()))
+                secs.append([meta["seconds"][s] for s in ("features", "matching", "mapping")])
+            if not shares:
+                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — |")
                 continue
-            obs = read_observations(obs_root / name, n_frames=seq.n_frames)
-            C_gt = camera_centers(seq.camera.R_cw, seq.camera.t_cw)
-            reg = obs.slam.registered
-            s, R, t = umeyama(obs.slam.t_wc[reg], C_gt[reg], with_scale=True)
-            ate = float(np.linalg.norm(s * obs.slam.t_wc[reg] @ R.T + t - C_gt[reg], axis=1).mean())
-            path = float(np.linalg.norm(np.diff(C_gt, axis=0), axis=1).sum())
-            shares.append(ate / path)
-            sec = meta["seconds"]
-            print(f"| {name} | {heuristic} | {seq.n_frames} | {int(reg.sum())} | {path:.2f} | {ate * 1000:.1f} | {ate / path:.1%} "
-                  f"| {sec['features']:.0f}, {sec['matching']:.0f}, {sec['mapping']:.0f} |")
-        print(f"\nmedian ATE / path {np.median(shares):.1%} over the {len(shares)} of {len(names)} sequences "
-              "COLMAP built a model of")
+            medians.append(float(np.median(shares)))
+            sec = np.median(secs, axis=0)
+            print(f"| {name} | {heuristic} | {seq.n_frames} | {path:.2f} | {len(shares)} of {args.repeats} | {min(regs)} "
+                  f"| {min(shares):.1%}, {np.median(shares):.1%}, {max(shares):.1%} "
+                  f"| {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+        if medians:
+            print(f"\nmedian of the per-sequence median ATE / path: {np.median(medians):.1%} over the {len(medians)} of "
+                  f"{len(names)} sequences COLMAP built a model of")
 
 
 if __name__ == "__main__":

@@ -19,10 +19,10 @@ from baselines.prior.vae import (
 from hcm.errors import FormatError, HCMInputError
 from hcm.torch_geometry import axis_angle_to_matrix
 
-# Round-trip MPJPE (mm) bound of the shipped weights on one held-out procedural test clip. docs/prior.md
-# reports benchmarks/prior.py: 60 mm mean and 102 mm p90 over 72 test windows (the 25 mm
-# target is missed); an untrained decoder is at ~400 mm.
-SHIPPED_ROUNDTRIP_MM = 100.0
+# Round-trip MPJPE (mm) bound of the shipped weights on one held-out procedural test clip: the issue's
+# target. docs/prior.md reports benchmarks/prior.py: 13.4 mm mean and 20.6 mm p90 over 72 test windows
+# (this clip: 6.2 mm); the 2100-step weights shipped before were at 60 mm, an untrained decoder ~400 mm.
+SHIPPED_ROUNDTRIP_MM = 25.0
 
 
 def _windows(n: int = 3, w: int = 128, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:

@@ -14,6 +14,7 @@ from baselines.perceive_cli import main as perceive_main
 from baselines.perception.slam_colmap import (
     fill_unregistered,
     from_colmap_pixels,
+    local_contrast,
     person_mask,
     to_colmap_pixels,
 )
@@ -45,6 +46,21 @@ def test_person_mask_covers_boxes_with_margin():
     assert np.all(person_mask(20, 10, np.array([[-50.0, -50.0, 50.0, 50.0]]), margin_px=0.0) == 0)
 
 
+def test_local_contrast_brings_a_faint_texture_to_full_contrast():
+    """A texture of a few grey levels comes out at several times its contrast, and in the same pattern
+    whatever its gain and offset; a flat frame stays flat (no noise made from nothing)."""
+    rng = np.random.default_rng(0)
+    texture = 40.0 + 3.0 * rng.standard_normal((60, 80))
+    out = local_contrast(texture, sigma_px=8.0, eps=4.0)
+    assert out.dtype == np.uint8 and out.shape == (60, 80)
+    assert 13.0 < out.std() < 21.0  # 40 * 3 / (3 + eps 4) = 17 grey levels, from 3
+    brighter = local_contrast(100.0 + 8.0 * (texture - 40.0), sigma_px=8.0, eps=4.0).astype(int)
+    assert np.corrcoef(brighter.ravel(), out.ravel())[0, 1] > 0.99 and brighter.std() > out.std()
+    assert np.all(local_contrast(np.full((60, 80), 90.0), sigma_px=8.0) == 128)
+    with pytest.raises(ValueError, match=r"\(2, 60, 80\)"):
+        local_contrast(np.stack([texture, texture]), sigma_px=8.0)
+
+
 def test_fill_unregistered_interpolates_and_holds():
     T = 7
     R = axis_angle_to_matrix(np.stack([np.zeros(T), np.zeros(T), np.linspace(0, 0.6, T)], -1))
@@ -60,27 +76,32 @@ def test_fill_unregistered_interpolates_and_holds():
         fill_unregistered(R, C, np.zeros(T, dtype=bool))
 
 
+# Sequence 2 of the default seed's 6-sequence benchmark dataset (`--shard 2/6` makes it alone): a handheld
+# camera walking 1.4 m in a textured street (docs/perception.md: ATE 0.1% of the path in both runs of
+# benchmarks/colmap_slam.py). The arc clip this test used before looks at a dark building wall, which
+# leaves COLMAP a tilt/height ambiguity (2.0-2.6% of the path with the contrast normalisation, 0.3-18.5%
+# without, in 3 runs each): it measured how well-posed that clip is, not this integration.
+SEQ = "seq_00002"
+
+
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory) -> Path:
-    """One arc-camera sequence, 40 frames at 640×360 (COLMAP needs the resolution for enough features).
-    An arc gives parallax to spare; on a handheld clip of 0.8 m the ATE share varied from run to run
-    between about 1% and 12% (one CI run failed the 5% check), which makes a flaky test."""
+    """The handheld sequence above, 40 frames at 640×360 (COLMAP needs the resolution for enough features)."""
     out = tmp_path_factory.mktemp("colmap") / "ds"
-    r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--n", "1", "--seed", "0",
-                        "--frames", "40", "--resolution", "640x360", "--quality", "preview", "--camera", "arc",
+    r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--n", "6", "--shard", "2/6",
+                        "--seed", "0", "--frames", "40", "--resolution", "640x360", "--quality", "preview",
                         "--workers", "1", "--no-usd"], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
+    assert Dataset(out).sequence_names == [SEQ]
     return out
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="COLMAP's result varies between runs: on this clip the ATE was 0.8% of the "
-                   "path in one run and 16.7% in a clean-clone CI run (issue 5 stays open on this)")
 def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     obs_dir = tmp_path / "obs"
     assert perceive_main([str(rendered), "--out", str(obs_dir), "--slam", "colmap"]) == 0
-    seq = Dataset(rendered).sequence("seq_00000")
-    obs = read_observations(obs_dir / "seq_00000", n_frames=seq.n_frames)
+    seq = Dataset(rendered).sequence(SEQ)
+    obs = read_observations(obs_dir / SEQ, n_frames=seq.n_frames)
     slam = obs.slam
     assert obs.meta["slam"]["source"].startswith("COLMAP")
     assert slam.registered.mean() >= 0.8
@@ -117,14 +138,14 @@ def test_no_parallax_gives_no_slam_and_exit_1(rendered, tmp_path, capsys):
 
     ds = tmp_path / "still"
     shutil.copytree(rendered, ds)
-    frames = sorted((ds / "seq_00000" / "rgb").glob("*.png"))
+    frames = sorted((ds / SEQ / "rgb").glob("*.png"))
     for f in frames[1:]:
         shutil.copyfile(frames[0], f)
     obs_dir = tmp_path / "obs"
     assert perceive_main([str(ds), "--out", str(obs_dir), "--slam", "colmap"]) == 1
     assert "no slam.npz" in capsys.readouterr().err
-    assert (obs_dir / "seq_00000" / "tracks.npz").is_file() and not (obs_dir / "seq_00000" / "slam.npz").exists()
-    meta = json.loads((obs_dir / "seq_00000" / "meta.json").read_text())
+    assert (obs_dir / SEQ / "tracks.npz").is_file() and not (obs_dir / SEQ / "slam.npz").exists()
+    meta = json.loads((obs_dir / SEQ / "meta.json").read_text())
     assert "no model" in meta["slam"]["failed"] and meta["slam"]["source"].startswith("COLMAP")
-    assert read_observations(obs_dir / "seq_00000", n_frames=40).slam is None
+    assert read_observations(obs_dir / SEQ, n_frames=40).slam is None
     assert not any(p.name.startswith(".colmap") for p in obs_dir.iterdir())  # scratch removed

@@ -97,7 +97,8 @@ def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset =
     if slam == "colmap":
         options = colmap_options or ColmapOptions(seed=int(seed))
         work = work_dir if work_dir is not None else Path(tempfile.mkdtemp(prefix="hcm-colmap-"))
-        slam_meta = {"source": COLMAP_SOURCE, "options": options.to_dict()}
+        source = COLMAP_SOURCE + ("; frames locally contrast-normalised before SIFT" if options.contrast_sigma_px > 0 else "")
+        slam_meta = {"source": source, "options": options.to_dict()}
         try:
             slam_obs, report = _colmap_slam(seq, tracks, seq_dir, Path(work), options)
             slam_meta.update(report, unregistered_frames=[int(t) for t in np.flatnonzero(~slam_obs.registered)],
@@ -121,10 +122,12 @@ def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset =
 
 def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | NoisePreset = "paper", seed: int = 0,
                      slam: str = "simulated", sequences: list[str] | None = None,
-                     progress: Callable[[str, SequenceObservations], None] | None = None) -> list[str]:
+                     progress: Callable[[str, SequenceObservations], None] | None = None,
+                     colmap_options: ColmapOptions | None = None) -> list[str]:
     """Write ``OUT/seq_XXXXX/{tracks.npz, slam.npz, meta.json}`` for every sequence; return their names.
     ``progress(name, observations)`` is called after each sequence is written. With ``slam="colmap"``
-    a sequence COLMAP builds no model of gets no ``slam.npz``; ``meta.json``'s ``slam.failed`` says why."""
+    a sequence COLMAP builds no model of gets no ``slam.npz``; ``meta.json``'s ``slam.failed`` says why.
+    ``colmap_options`` default to ``ColmapOptions(seed=seed)``."""
     if slam not in SLAM_MODES:
         raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
     get_preset(noise)
@@ -137,7 +140,7 @@ def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | Noise
         seq = ds.sequence(name)  # refuses a name the dataset does not have
         index = ds.sequence_names.index(name)
         obs = perceive_sequence(seq, index, noise=noise, seed=seed, seq_dir=ds.root / name, slam=slam,
-                                work_dir=out / f".colmap-{name}-{os.getpid()}")
+                                work_dir=out / f".colmap-{name}-{os.getpid()}", colmap_options=colmap_options)
         write_observations(out / name, obs)
         if progress is not None:
             progress(name, obs)

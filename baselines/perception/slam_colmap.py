@@ -1,6 +1,6 @@
-"""A real SLAM on the rendered frames: COLMAP (``pycolmap``) SIFT features, sequential matching and
-incremental mapping, with the dataset's per-frame intrinsics held fixed and features on people masked
-out with the tracker's boxes.
+"""A real SLAM on the rendered frames: COLMAP (``pycolmap``) SIFT features (on locally contrast-normalised
+frames), sequential matching and incremental mapping, with the dataset's per-frame intrinsics held fixed
+and features on people masked out with the tracker's boxes.
 
 The boundary conventions live here and nowhere else:
 
@@ -53,11 +53,18 @@ def from_colmap_pixels(xy: np.ndarray) -> np.ndarray:
 class ColmapOptions:
     """The COLMAP settings ``hcm-perceive --slam colmap`` uses (recorded in ``meta.json``).
 
-    ``peak_threshold`` is below SIFT's default (0.0067) because the renders' textures are low in
-    contrast, so the default finds few features on them (docs/perception.md). ``init_min_tri_angle`` is relaxed from 16° because a handheld or tracking
+    ``contrast_sigma_px`` and ``peak_threshold`` (below SIFT's default 0.0067) are there because the
+    renders' textures are low in contrast (a wall's texture spans a few grey levels), so SIFT finds few
+    features on them and the mapper settles on a different wrong model from run to run
+    (docs/perception.md). ``init_min_tri_angle`` is relaxed from 16° because a handheld or tracking
     camera moves a metre or so in a short clip, a few degrees of parallax on a scene 5 m away.
     """
 
+    #: Standard deviation (px) of the Gaussian window of the local contrast normalisation applied to
+    #: the frames before SIFT (:func:`local_contrast`); 0 gives COLMAP the frames as rendered.
+    contrast_sigma_px: float = 8.0
+    #: Grey levels added to the local standard deviation in that normalisation (against noise).
+    contrast_eps: float = 4.0
     peak_threshold: float = 0.002
     max_num_features: int = 4096
     overlap: int = 10
@@ -89,6 +96,35 @@ def person_mask(width: int, height: int, boxes: np.ndarray, *, margin_px: float)
         r1 = int(np.clip(np.ceil(y1 + 0.5 + margin_px), 0, height))
         mask[r0:r1, c0:c1] = 0
     return mask
+
+
+def local_contrast(gray: np.ndarray, *, sigma_px: float, eps: float = 4.0) -> np.ndarray:
+    """Local contrast normalisation of a grey frame: ``z = (I - μ) / (σ + eps)``, with μ and σ the
+    Gaussian-weighted (``sigma_px``) local mean and standard deviation, mapped to ``128 + 40 z`` and
+    clipped to 8 bits.
+
+    It brings a texture of a few grey levels (a dark wall) to the contrast SIFT needs, whatever its
+    brightness; ``eps`` (grey levels) keeps flat regions and 8-bit quantisation from turning into
+    noise (with 1 grey level, well-textured clips lost accuracy: docs/perception.md). People are normalised too (the feature mask keeps their features out); a variant that
+    skipped the masked pixels, so that a person leaves no halo on the scene, did worse in our trials
+    (docs/perception.md).
+
+    Args:
+        gray: ``(H, W)`` grey levels in [0, 255].
+        sigma_px: the window's standard deviation in pixels.
+
+    Returns:
+        ``(H, W)`` uint8.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    gray = np.asarray(gray, dtype=np.float64)
+    if gray.ndim != 2:
+        raise ValueError(f"local_contrast: expected a (H, W) grey frame, got shape {gray.shape}")
+    mu = gaussian_filter(gray, sigma_px)
+    sd = np.sqrt(gaussian_filter((gray - mu) ** 2, sigma_px))
+    z = (gray - mu) / (sd + eps)
+    return np.clip(np.rint(128.0 + 40.0 * z), 0, 255).astype(np.uint8)
 
 
 def fill_unregistered(R_wc: np.ndarray, C: np.ndarray, registered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,8 +178,16 @@ def _write_inputs(rgb_paths: Sequence[Path], boxes: Sequence[np.ndarray], work: 
         if not Path(src).is_file():
             raise HCMInputError(f"{src}: rendered frame {i} not found (--slam colmap runs on the RGB frames)")
         name = f"{i:06d}.png"
-        (img_dir / name).symlink_to(Path(src).resolve())
-        Image.fromarray(person_mask(width, height, b, margin_px=options.box_margin_px)).save(mask_dir / f"{name}.png")
+        mask = person_mask(width, height, b, margin_px=options.box_margin_px)
+        if options.contrast_sigma_px > 0:
+            gray = np.asarray(Image.open(src).convert("L"))
+            if gray.shape != (height, width):
+                raise HCMInputError(f"{src}: expected a {width}x{height} frame, got {gray.shape[1]}x{gray.shape[0]}")
+            normalised = local_contrast(gray, sigma_px=options.contrast_sigma_px, eps=options.contrast_eps)
+            Image.fromarray(normalised).save(img_dir / name)
+        else:
+            (img_dir / name).symlink_to(Path(src).resolve())
+        Image.fromarray(mask).save(mask_dir / f"{name}.png")
         names.append(name)
     return img_dir, mask_dir, names
 

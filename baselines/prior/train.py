@@ -79,12 +79,12 @@ class TrainConfig:
     """
 
     motions: str = "builtin"
-    clips: int = 400
+    clips: int = 800
     clip_frames: int = 300
     stride: int = 32
     seed: int = 0
     size: str = "m"
-    epochs: int = 14
+    epochs: int = 30
     batch: int = 16
     train_frames: int = 32
     lr: float = 1e-3
