@@ -69,6 +69,31 @@ def test_bad_weights_and_bad_motion_file_exit_2(test_clip, tmp_path, capsys):
     assert rc == 2 and "junk.npz" in err
 
 
+def test_sigterm_ends_the_run_as_ctrl_c_does(monkeypatch, tmp_path, capsys):
+    """kill (SIGTERM) reaches train_prior as a KeyboardInterrupt (which writes the checkpoint), exits 130,
+    and the previous SIGTERM handler is back afterwards."""
+    import os
+    import signal
+    import time
+
+    def killed(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(10)  # the handler raises here
+        raise AssertionError("SIGTERM did not interrupt the run")
+
+    def harmless(signum, frame):  # without the CLI's handler the test fails on the AssertionError, not by dying
+        pass
+
+    original = signal.signal(signal.SIGTERM, harmless)
+    try:
+        monkeypatch.setattr(T, "train_prior", killed)
+        rc, _, err = _run(["--out", tmp_path / "p.pt", "--threads", "1"], capsys)
+        assert rc == 130 and "checkpoint" in err
+        assert signal.getsignal(signal.SIGTERM) is harmless
+    finally:
+        signal.signal(signal.SIGTERM, original)
+
+
 def test_ctrl_c_exits_130(monkeypatch, tmp_path, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

@@ -4,7 +4,7 @@
     hcm-train-prior --evaluate MOTION.npz... [--weights W] [--fit-steps 300]
 
 Training is seeded and resumable: a rerun with the same arguments continues from ``OUT.ckpt``
-(Ctrl-C writes it and exits 130). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
+(Ctrl-C or SIGTERM writes it and exits 130). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
 one row per motion (frames, round-trip MPJPE of encode → decode with the true translation, latent-fit
 MPJPE after ``--fit-steps`` Adam steps on z; mm, means over the clip's windows) and as the last line
 ``mean roundtrip_mm X fit_mm Y`` (means over the motions). Motions: HCM ``motion.npz``, AMASS
@@ -14,6 +14,7 @@ MPJPE after ``--fit-steps`` Adam steps on z; mm, means over the clip's windows) 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -111,7 +112,15 @@ def train(args: argparse.Namespace) -> int:
     config = TrainConfig(motions=args.motions, clips=args.clips, size=args.size, epochs=args.epochs,
                          seed=args.seed, batch=args.batch, lr=args.lr, logvar_init=args.logvar_init)
     torch.set_num_threads(args.threads)
-    out = train_prior(config, out=args.out, resume=not args.no_resume, progress=True)
+
+    def stop(signum, frame):  # SIGTERM (kill, a batch system) ends the run as Ctrl-C does: checkpoint kept
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        out = train_prior(config, out=args.out, resume=not args.no_resume, progress=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f"{out}: written ({out.with_suffix('.json').name} beside it)")
     return 0
 
