@@ -277,22 +277,41 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
     return err
 
 
-def _camera_above_terrain(seq_dir: Path, seq: SequenceGT) -> Figure:
-    """Least height ``(m)`` of the camera centres over the terrain of the sequence's scene (from
-    ``spec.json``; no figure without it)."""
+def _spec_scene(seq_dir: Path):
+    """The sequence's scene from its ``spec.json`` (None without one)."""
     spec_path = seq_dir / "spec.json"
     if not spec_path.is_file():
-        return Figure(None, MIN_CAMERA_ABOVE_TERRAIN, ">=", "min", 0)
+        return None
     from generator.spec import scene_from_dict
     from hcm.io.validate import load_json
 
     spec = load_json(spec_path)
     if not isinstance(spec, dict) or not isinstance(spec.get("scene"), dict):
         raise FormatError(spec_path, "scene", "the sequence's scene (a sequence spec)", repr(spec)[:60])
-    scene = scene_from_dict(spec["scene"])
+    return scene_from_dict(spec["scene"])
+
+
+def _camera_above_terrain(scene, seq: SequenceGT) -> Figure:
+    """Least height ``(m)`` of the camera centres over the terrain of the sequence's scene (no figure
+    without a scene)."""
+    if scene is None:
+        return Figure(None, MIN_CAMERA_ABOVE_TERRAIN, ">=", "min", 0)
     centres = seq.camera.centers
     above = centres[:, 2] - np.asarray(scene.terrain_height(centres[:, :2]))
     return Figure(float(above.min()), MIN_CAMERA_ABOVE_TERRAIN, ">=", "min", len(centres))
+
+
+def _camera_outside_scene(scene, seq: SequenceGT) -> Figure:
+    """Largest horizontal distance ``(m)`` of a camera centre outside the scene's ground extent (0 when
+    every centre is over the ground). Reported, not checked: the generator does not yet keep cameras
+    over the ground (docs/check.md)."""
+    if scene is None:
+        return Figure(None, None, "<=", "max", 0)
+    xmin, ymin, xmax, ymax = scene.extent
+    centres = seq.camera.centers
+    dx = np.maximum.reduce([xmin - centres[:, 0], centres[:, 0] - xmax, np.zeros(len(centres))])
+    dy = np.maximum.reduce([ymin - centres[:, 1], centres[:, 1] - ymax, np.zeros(len(centres))])
+    return Figure(float(np.hypot(dx, dy).max()), None, "<=", "max", len(centres))
 
 
 def _check_intrinsics(seq: SequenceGT, figures: dict[str, Figure]) -> None:
@@ -414,7 +433,9 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
     figs["visible_fraction_bad"] = Figure(float(n_vf_bad), 0.0, "<=", "count", len(bbox_err))
     _check_joints(seq, figs, failures)
     _check_intrinsics(seq, figs)
-    figs["camera_above_terrain_m"] = _camera_above_terrain(seq_dir, seq)
+    scene = _spec_scene(seq_dir)
+    figs["camera_above_terrain_m"] = _camera_above_terrain(scene, seq)
+    figs["camera_outside_scene_m"] = _camera_outside_scene(scene, seq)
     for name, fig in figs.items():
         if not fig.passed and name != "format_problems":
             failures.append(f"{name}: {fig.value:.6g}, expected {fig.relation} {fig.threshold:g}")

@@ -24,6 +24,7 @@ COLUMNS = {
     "dolly_zoom_focal_ratio": "f max/min",
     "usd_camera_error_px": "usd px",
     "camera_above_terrain_m": "cam above m",
+    "camera_outside_scene_m": "cam outside m",
 }
 
 

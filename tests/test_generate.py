@@ -189,6 +189,29 @@ def test_a_user_usd_scene_generates_and_checks(tmp_path):
     assert report.ok, "\n".join(report.failures[:20])
 
 
+def test_hcm_check_reports_a_camera_outside_the_scene(dataset, tmp_path):
+    """camera_outside_scene_m: the farthest a camera centre lies outside the ground's extent (0 inside);
+    reported, not checked (docs/check.md)."""
+    import json
+    import shutil
+
+    from generator.check import check_sequence
+    from hcm.io.dataset import Dataset
+
+    seq = tmp_path / "seq_00000"
+    shutil.copytree(dataset / "seq_00000", seq)
+    spec = json.loads((seq / "spec.json").read_text())
+    C = Dataset(dataset).sequence("seq_00000", person_keys=("frames",)).camera.centers
+    # The extent shrunk to end 3 m west of the easternmost camera centre, and to cover every y.
+    xmin, ymin, xmax, ymax = spec["scene"]["extent"]
+    spec["scene"]["extent"] = [min(xmin, float(C[:, 0].min()) - 10.0), min(ymin, float(C[:, 1].min()) - 1.0),
+                               float(C[:, 0].max()) - 3.0, max(ymax, float(C[:, 1].max()) + 1.0)]
+    (seq / "spec.json").write_text(json.dumps(spec))
+    fig = check_sequence(seq).figures["camera_outside_scene_m"]
+    assert fig.threshold is None and fig.passed  # reported only
+    assert abs(fig.value - 3.0) < 1e-9
+
+
 def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
     import json
     import shutil
@@ -197,7 +220,9 @@ def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
 
     seq = tmp_path / "seq_00000"
     shutil.copytree(dataset / "seq_00000", seq)
-    assert check_sequence(seq).figures["camera_above_terrain_m"].passed
+    first = check_sequence(seq).figures
+    assert first["camera_above_terrain_m"].passed
+    assert first["camera_outside_scene_m"].value is not None and first["camera_outside_scene_m"].value >= 0.0
     spec = json.loads((seq / "spec.json").read_text())
     spec["scene"]["terrain"]["base"] = 50.0  # the ground now lies 50 m higher: every camera is under it
     (seq / "spec.json").write_text(json.dumps(spec))
