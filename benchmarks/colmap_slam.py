@@ -3,11 +3,12 @@ ATE against the camera path length, and seconds per stage, per sequence; with ``
 sequence is mapped N times, since COLMAP's result varies from run to run (the spread is the figure).
 
     python benchmarks/colmap_slam.py DATASET [--obs OBS] [--repeats N] [--sequences seq_00000 ...]
-                                     [--contrast-sigma PX]
+                                     [--contrast-sigma PX] [--contrast-eps GREY]
 
 Without ``--obs`` the observations are made in a temporary folder; with it, run k is written to
 ``OBS/run{k}`` (or read from there when it exists already). ``--contrast-sigma 0`` gives COLMAP the
-frames as rendered (no local contrast normalisation), for comparison.
+frames as rendered (no local contrast normalisation), for comparison; ``--contrast-eps`` changes the
+normalisation's floor.
 """
 
 from __future__ import annotations
@@ -21,14 +22,13 @@ import numpy as np
 
 
 def ate_share(slam, seq) -> tuple[float, float]:
-    """Sim(3)-aligned ATE over the registered frames (m) and the ground-truth camera path length (m)."""
-    from hcm.geometry import camera_centers, umeyama
+    """Sim(3)-aligned ATE over the registered frames (m, the evaluator's ``ate``) and the ground-truth
+    camera path length (m)."""
+    from evaluation.metrics import ate, path_length
 
-    C_gt = camera_centers(seq.camera.R_cw, seq.camera.t_cw)
     reg = slam.registered
-    s, R, t = umeyama(slam.t_wc[reg], C_gt[reg], with_scale=True)
-    ate = float(np.linalg.norm(s * slam.t_wc[reg] @ R.T + t - C_gt[reg], axis=1).mean())
-    return ate, float(np.linalg.norm(np.diff(C_gt, axis=0), axis=1).sum())
+    C_gt = seq.camera.centers
+    return float(ate(slam.t_wc[reg], C_gt[reg], with_scale=True).mean()) / 1000.0, path_length(C_gt)
 
 
 def main() -> None:
@@ -38,6 +38,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--sequences", nargs="*", default=None)
     ap.add_argument("--contrast-sigma", type=float, default=None, help="ColmapOptions.contrast_sigma_px")
+    ap.add_argument("--contrast-eps", type=float, default=None, help="ColmapOptions.contrast_eps")
     args = ap.parse_args()
     import pycolmap
 
@@ -55,7 +56,8 @@ def main() -> None:
             run = obs_root / f"run{k}"
             todo = [n for n in names if not (run / n / "meta.json").is_file()]
             if todo:
-                kw = {} if args.contrast_sigma is None else {"contrast_sigma_px": args.contrast_sigma}
+                kw = {k: v for k, v in (("contrast_sigma_px", args.contrast_sigma), ("contrast_eps", args.contrast_eps))
+                      if v is not None}
                 perceive_dataset(args.dataset, run, slam="colmap", sequences=todo,
                                  colmap_options=ColmapOptions(seed=k, **kw))
         print(f"{args.repeats} run(s) per sequence, COLMAP seeds 0..{args.repeats - 1}\n")

@@ -308,10 +308,9 @@ def _camera_outside_scene(scene, seq: SequenceGT) -> Figure:
     if scene is None:
         return Figure(None, None, "<=", "max", 0)
     xmin, ymin, xmax, ymax = scene.extent
-    centres = seq.camera.centers
-    dx = np.maximum.reduce([xmin - centres[:, 0], centres[:, 0] - xmax, np.zeros(len(centres))])
-    dy = np.maximum.reduce([ymin - centres[:, 1], centres[:, 1] - ymax, np.zeros(len(centres))])
-    return Figure(float(np.hypot(dx, dy).max()), None, "<=", "max", len(centres))
+    xy = seq.camera.centers[:, :2]
+    outside = np.linalg.norm(xy - np.clip(xy, [xmin, ymin], [xmax, ymax]), axis=1)  # distance to the rectangle
+    return Figure(float(outside.max()), None, "<=", "max", len(xy))
 
 
 def _check_intrinsics(seq: SequenceGT, figures: dict[str, Figure]) -> None:

@@ -18,7 +18,8 @@ from baselines.perception.slam_colmap import (
     person_mask,
     to_colmap_pixels,
 )
-from hcm.geometry import axis_angle_to_matrix, camera_centers, umeyama
+from evaluation.metrics import ate, path_length
+from hcm.geometry import axis_angle_to_matrix
 from hcm.io.dataset import Dataset
 from hcm.io.observations import read_observations
 
@@ -106,12 +107,11 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     assert obs.meta["slam"]["source"].startswith("COLMAP")
     assert slam.registered.mean() >= 0.8
     assert np.allclose(slam.R_wc[0], np.eye(3), atol=1e-9) and np.allclose(slam.t_wc[0], 0.0, atol=1e-9)
-    C_gt = camera_centers(seq.camera.R_cw, seq.camera.t_cw)
+    C_gt = seq.camera.centers
     reg = slam.registered
-    s, R, t = umeyama(slam.t_wc[reg], C_gt[reg], with_scale=True)
-    ate = np.linalg.norm(s * slam.t_wc[reg] @ R.T + t - C_gt[reg], axis=1).mean()
-    path = np.linalg.norm(np.diff(C_gt, axis=0), axis=1).sum()
-    assert ate < 0.05 * path, (ate, path)
+    ate_m = ate(slam.t_wc[reg], C_gt[reg], with_scale=True).mean() / 1000.0  # the evaluator's Sim(3) ATE
+    path = path_length(C_gt)
+    assert ate_m < 0.05 * path, (ate_m, path)
     # The points, seen from the SLAM cameras with the dataset's intrinsics, land on their observations
     # (pixel centres at integers: a half-pixel slip of the COLMAP boundary would show here).
     f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)

@@ -105,7 +105,7 @@ def local_contrast(gray: np.ndarray, *, sigma_px: float, eps: float = 4.0) -> np
 
     It brings a texture of a few grey levels (a dark wall) to the contrast SIFT needs, whatever its
     brightness; ``eps`` (grey levels) keeps flat regions and 8-bit quantisation from turning into
-    noise (with 1 grey level, well-textured clips lost accuracy: docs/perception.md). People are normalised too (the feature mask keeps their features out); a variant that
+    noise (with 1 grey level the arc clip of docs/perception.md did worse than with none). People are normalised too (the feature mask keeps their features out); a variant that
     skipped the masked pixels, so that a person leaves no halo on the scene, did worse in our trials
     (docs/perception.md).
 
@@ -255,7 +255,6 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
     t0 = time.perf_counter()
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = options.num_threads
-    mapping.random_seed = int(options.seed)
     # The intrinsics are known exactly: nothing of the camera is refined.
     mapping.ba_refine_focal_length = False
     mapping.ba_refine_principal_point = False

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from hcm.body.base import BODY_FORWARD
 from hcm.conventions import NUM_BODY_JOINTS, NUM_JOINTS
 from hcm.errors import HCMInputError
 from hcm.motion.core import MOTION_KEYS, SPLITS, Motion
@@ -40,9 +41,6 @@ CONTACT_JOINTS: tuple[int, ...] = (7, 8, 10, 11, 4, 5, 20, 21)
 #: Positions of the ankles and feet in :data:`CONTACT_JOINTS` (the joints procedural motions plant).
 FOOT_CONTACTS: tuple[int, ...] = (0, 1, 2, 3)
 
-# Rest-pose body axes of the hcm.body skeletons (hcm.body.base.BODY_FORWARD / BODY_LEFT), used when
-# no rest skeleton is given; hcm.body rest skeletons also have the pelvis at the origin.
-_REST_FORWARD = np.array([0.0, -1.0, 0.0])
 
 
 @dataclass(frozen=True)
@@ -92,9 +90,10 @@ class WindowSet:
 
 
 def rest_axes(rest_joints) -> tuple[np.ndarray, np.ndarray]:
-    """Rest forward ``(3,)`` (left × up, horizontal, unit) and rest pelvis ``(3,)`` of a skeleton."""
+    """Rest forward ``(3,)`` (left × up, horizontal, unit) and rest pelvis ``(3,)`` of a skeleton; without
+    one, the hcm.body convention (``BODY_FORWARD``, pelvis at the origin)."""
     if rest_joints is None:
-        return _REST_FORWARD.copy(), np.zeros(3)
+        return BODY_FORWARD.copy(), np.zeros(3)
     rest = np.asarray(rest_joints.detach().cpu() if isinstance(rest_joints, Tensor) else rest_joints, dtype=np.float64)
     if rest.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(rest)):
         raise HCMInputError(f"rest_joints: expected a finite (24, 3) array, got shape {rest.shape}")
@@ -114,7 +113,7 @@ def heading_yaw(root_orient: Tensor, *, rest_forward: Tensor | np.ndarray | None
     turned by −90° about +Z, so it stays defined when the body lies along its forward axis.
     """
     R = torch.as_tensor(root_orient)
-    f = torch.as_tensor(_REST_FORWARD if rest_forward is None else rest_forward, dtype=R.dtype, device=R.device)
+    f = torch.as_tensor(BODY_FORWARD if rest_forward is None else rest_forward, dtype=R.dtype, device=R.device)
     left = torch.stack([-f[1], f[0], torch.zeros_like(f[0])])  # up × forward
     fw = R @ f
     lw = R @ left
