@@ -32,7 +32,7 @@ install: $(STAMP)
 install-test: $(TEST_STAMP)
 
 demo: $(STAMP)
-	$(PY) -m evaluation.demo --out $(DEMO_DIR)
+	$(PY) -m hcm_demo --out $(DEMO_DIR)
 
 test: $(TEST_STAMP)
 	$(PY) -m pytest -q

@@ -1,29 +1,78 @@
-"""``hcm-baseline direct --data DATASET --obs OBS --out PRED``."""
+"""``hcm-baseline METHOD --obs OBS --out PRED [--workers N] [--device cpu|cuda] [--force] [--seed S] [flags]``.
+
+One subcommand per method of the registry (:data:`baselines.runner.METHODS`); the method's own flags
+follow the common ones. See docs/runner.md.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from hcm.errors import FormatError, HCMInputError
+from hcm.errors import HCMInputError
+
+PROG = "hcm-baseline"
+
+
+def build_parser(methods: dict) -> argparse.ArgumentParser:
+    """The parser, one subcommand per entry of ``methods`` (name → Method, or the MethodUnavailable error)."""
+    from baselines.runner import Method
+
+    ap = argparse.ArgumentParser(
+        prog=PROG, description="Run a method on observations (hcm-perceive's output) and write its predictions. "
+        "Exit status: 0 done, 2 bad input, 130 interrupted (sequences finished are kept; rerun to go on).")
+    sub = ap.add_subparsers(dest="method", required=True, metavar="METHOD")
+    for name, method in methods.items():
+        if not isinstance(method, Method):
+            sub.add_parser(name, help=f"(unavailable: {method})")
+            continue
+        p = sub.add_parser(name, help=method.help, description=method.help)
+        p.add_argument("--obs", required=True, help="observations folder (hcm-perceive's output: seq_XXXXX/ folders)")
+        p.add_argument("--out", required=True, help="predictions folder to write (seq_XXXXX.npz, method.json)")
+        p.add_argument("--workers", type=int, default=1, help="processes running sequences in parallel (default 1)")
+        p.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device (default cpu)")
+        p.add_argument("--force", action="store_true", help="redo sequences already in --out (default: skip them)")
+        p.add_argument("--seed", type=int, default=0, help="seed given to the method (default 0)")
+        method.add_arguments(p)
+    return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="hcm-baseline", description="Run a baseline on observations.")
-    sub = ap.add_subparsers(dest="method", required=True)
-    d = sub.add_parser("direct", help='the paper\'s "HybrIK + SLAM" row: per-frame bodies through the SLAM cameras')
-    d.add_argument("--data", required=True, help="dataset folder (index.json)")
-    d.add_argument("--obs", required=True, help="observations folder (hcm-perceive's output)")
-    d.add_argument("--out", required=True, help="predictions folder to write")
-    args = ap.parse_args(argv)
-    from baselines.direct import run_direct
+    from baselines.runner import MethodUnavailable, RunInterrupted, get_method, registry, run_method
 
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        names = run_direct(args.data, args.obs, args.out)
-    except (FormatError, HCMInputError) as e:
-        print(f"hcm-baseline: {e}", file=sys.stderr)
+        names = registry()
+    except HCMInputError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    print(f"hcm-baseline direct: {len(names)} sequences → {args.out}")
+    methods: dict = {}
+    for name in names:
+        try:
+            methods[name] = get_method(name)
+        except MethodUnavailable as e:  # only this subcommand fails
+            methods[name] = e
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    if isinstance(methods.get(chosen), MethodUnavailable):
+        print(f"{PROG}: {methods[chosen]}", file=sys.stderr)
+        return 2
+    args = build_parser(methods).parse_args(argv)
+    method = methods[args.method]
+    try:
+        options = method.options_from_args(args)
+        written = run_method(method, args.obs, args.out, options=options, workers=args.workers, device=args.device,
+                             force=args.force, seed=args.seed, progress=True)
+    except HCMInputError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        return 2
+    except RunInterrupted as e:
+        print(f"{PROG}: interrupted: {e.done} of {e.total} sequences done in {e.out} (the one running left "
+              "nothing); rerun the same command to go on", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    print(f"{PROG} {method.name}: {len(written)} sequences written → {args.out}")
     return 0
 
 

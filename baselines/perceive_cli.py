@@ -11,8 +11,9 @@ from hcm.errors import FormatError, HCMInputError
 def main(argv: list[str] | None = None) -> int:
     from baselines.perception.noise import PRESETS
 
-    ap = argparse.ArgumentParser(prog="hcm-perceive", description="Write observations (DESIGN §6). Exit status: 0 "
-                                 "done, 1 some sequences got no SLAM (--slam colmap), 2 bad input, 130 interrupted.")
+    ap = argparse.ArgumentParser(prog="hcm-perceive", description="Write observations (docs/formats.md). Exit status: "
+                                 "0 done, 1 some sequences got no SLAM (--slam colmap), 2 bad input, "
+                                 "130 interrupted.")
     ap.add_argument("dataset", help="dataset folder (index.json)")
     ap.add_argument("--out", required=True, help="observations folder to write")
     ap.add_argument("--slam", default="simulated", choices=("simulated", "colmap"),

@@ -25,12 +25,13 @@ COLUMNS = ("W-MPJPE", "WA-MPJPE", "PA-MPJPE", "ACCEL", "ATE", "ATE-S", "CAM ACCE
 
 
 def score(dataset: Path, work: Path, preset: str, seed: int) -> dict:
-    from baselines.direct import run_direct
     from baselines.perception.perceive import perceive_dataset
+    from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
 
     perceive_dataset(dataset, work / f"obs_{preset}", noise=preset, seed=seed)
-    run_direct(dataset, work / f"obs_{preset}", work / f"pred_{preset}")
+    run_method(get_method("direct"), work / f"obs_{preset}", work / f"pred_{preset}", options=None, force=True,
+               seed=seed, progress=False)
     return evaluate(work / f"pred_{preset}", dataset, n_bootstrap=10, seed=seed).overall
 
 

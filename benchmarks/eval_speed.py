@@ -20,7 +20,6 @@ import numpy as np
 
 from evaluation.evaluate import evaluate
 from hcm.fixtures import make_dataset, make_prediction, write_predictions
-from hcm.geometry import camera_centers
 
 TARGET_S = 2.0
 
@@ -112,7 +111,7 @@ def main() -> None:
                 for k, (s, n) in loop_metrics(track.joints_world, person.joints_world).items():
                     totals.setdefault(k, [0.0, 0])[0] += s
                     totals[k][1] += n
-            for k, (s, n) in loop_camera(camera_centers(pred.R_cw, pred.t_cw), seq.camera.centers).items():
+            for k, (s, n) in loop_camera(pred.camera.centers, seq.camera.centers).items():
                 totals.setdefault(k, [0.0, 0])[0] += s
                 totals[k][1] += n
         t_loop = time.perf_counter() - t0

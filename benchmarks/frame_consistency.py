@@ -32,7 +32,7 @@ def pair_consistency(gray_a: np.ndarray, gray_b: np.ndarray, depth_a: np.ndarray
     """Correlation of high-pass detail ``{σ: r}`` between frame a's static pixels and where they land in b.
 
     ``gray_* (H, W)``, ``depth_a (H, W)`` planar depth (inf = no hit), ``static_* (H, W)`` bool (no person);
-    cameras as DESIGN §3 (K, world-to-camera R, t).
+    cameras as docs/conventions.md (K, world-to-camera R, t).
     """
     H, W = gray_a.shape
     v, u = np.mgrid[0:H, 0:W]

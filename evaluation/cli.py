@@ -1,4 +1,7 @@
-"""``hcm-eval PRED --gt DATASET``: score predictions and print the paper-style table."""
+"""``hcm-eval PRED [--gt DATASET]``: score predictions and print the paper-style table.
+
+Without ``--gt`` the dataset is the one ``PRED/method.json`` (hcm-baseline's run record) names.
+"""
 
 from __future__ import annotations
 
@@ -7,16 +10,18 @@ import json
 import sys
 from collections.abc import Sequence
 
-from evaluation.evaluate import DEFAULT_BREAKDOWNS, EvaluationInputError, available_cpus, evaluate
+from evaluation.evaluate import DEFAULT_BREAKDOWNS, EvaluationInputError, available_cpus, evaluate, method_label, recorded_dataset
 from evaluation.report import csv_table, markdown_table, summary_lines
 from hcm.errors import HCMInputError
 from hcm.io.atomic import write_json
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hcm-eval", description="Score HCM predictions against a dataset (DESIGN §7).")
+    p = argparse.ArgumentParser(prog="hcm-eval",
+                                description="Score HCM predictions against a dataset (docs/metrics.md).")
     p.add_argument("pred", help="folder of seq_XXXXX.npz prediction files")
-    p.add_argument("--gt", required=True, help="dataset folder (with index.json)")
+    p.add_argument("--gt", help="dataset folder (with index.json); default: the dataset PRED/method.json names "
+                   "(hcm-baseline records it from the observations)")
     p.add_argument("--out", help="write the full results (JSON) here")
     p.add_argument("--format", choices=("md", "json", "csv"), default="md", help="what to print (default: md)")
     p.add_argument("--chunk", type=int, default=100, help="chunk length in frames for W-MPJPE100/WA-MPJPE100")
@@ -35,10 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        report = evaluate(args.pred, args.gt, chunk=args.chunk, min_iou=args.min_iou, strict=args.strict,
+        gt = args.gt
+        if gt is None:
+            gt = recorded_dataset(args.pred)
+            print(f"hcm-eval: scoring against {gt} (the dataset {args.pred}/method.json names; --gt to choose another)",
+                  file=sys.stderr)
+        report = evaluate(args.pred, gt, chunk=args.chunk, min_iou=args.min_iou, strict=args.strict,
                           breakdown_fields=args.breakdown, n_bootstrap=args.bootstrap, seed=args.seed,
                           workers=args.workers)
-        results = report.to_dict()
+        # The run record's method (and variant, as the stage) name the row on a leaderboard.
+        results = {**method_label(args.pred), **report.to_dict()}
         if args.out:
             write_json(args.out, results, sort_keys=False)
     except EvaluationInputError as exc:

@@ -1,7 +1,7 @@
 """Scoring predictions against a dataset: per person, per sequence, pooled, with CIs and breakdowns.
 
 Per-item errors (mostly per frame) are pooled over all matched people and sequences, then
-averaged, so long sequences weigh more (DESIGN §7). For each sequence and metric the sum and
+averaged, so long sequences weigh more (docs/metrics.md). For each sequence and metric the sum and
 count of its items are kept, which makes the pooled mean of any subset of sequences (a
 breakdown, a bootstrap resample) exact and cheap.
 """
@@ -30,7 +30,6 @@ from evaluation.metrics import (
     human_metrics,
 )
 from hcm.errors import FormatError, HCMInputError
-from hcm.geometry import camera_centers
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.predictions import SequencePrediction, read_prediction
 
@@ -105,7 +104,7 @@ def breakdown_value(seq: SequenceGT, field_name: str) -> str:
 def evaluate_sequence(gt: SequenceGT, pred: SequencePrediction, *, chunk: int = 100,
                       min_iou: float = DEFAULT_MIN_IOU,
                       breakdown_fields: Iterable[str] = DEFAULT_BREAKDOWNS) -> SequenceResult:
-    """Match tracks, then compute every metric of DESIGN §7 for one sequence."""
+    """Match tracks, then compute every metric of docs/metrics.md for one sequence."""
     result = SequenceResult(name=gt.name, meta=gt.meta,
                             breakdown={f: breakdown_value(gt, f) for f in breakdown_fields})
     matching = match_tracks(
@@ -127,7 +126,7 @@ def evaluate_sequence(gt: SequenceGT, pred: SequencePrediction, *, chunk: int = 
     if pred.has_camera:
         gt_c = gt.camera.centers
         result.camera_static = camera_is_static(gt_c)
-        result.camera_errors = camera_metrics(camera_centers(pred.R_cw, pred.t_cw), gt_c)
+        result.camera_errors = camera_metrics(pred.camera.centers, gt_c)
         if result.camera_static:
             result.notes.append("static ground-truth camera: ATE and ATE-S use a translation-only alignment")
     else:
@@ -239,11 +238,62 @@ class EvaluationInputError(HCMInputError):
         self.problems = problems
         super().__init__("\n".join(problems))
 
+    def __reduce__(self):  # pickled with its list of problems, not the joined message
+        return (type(self), (list(self.problems),))
+
 
 def _prediction_files(pred_dir: Path) -> dict[str, Path]:
+    """The ``*.npz`` of the folder itself: a run's ``method.json``, ``logs/`` and variant sub-folders
+    (``stage1/``, scored on their own) are not predictions of this folder."""
     if not pred_dir.is_dir():
         raise EvaluationInputError([f"{pred_dir}: expected a folder of seq_XXXXX.npz predictions, got no such folder"])
-    return {p.stem: p for p in sorted(pred_dir.glob("*.npz"))}
+    return {p.stem: p for p in sorted(pred_dir.glob("*.npz")) if p.is_file()}
+
+
+def method_label(pred_dir: str | Path) -> dict[str, str]:
+    """``method`` and, for a variant folder (``PRED/stage2``), ``stage`` from ``PRED/method.json``, for the
+    results and the leaderboard's rows; empty without a readable record (a method's own folder)."""
+    import json
+
+    path = Path(pred_dir) / "method.json"
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(record, dict):
+        return {}
+    out = {}
+    if isinstance(record.get("method"), str):
+        out["method"] = record["method"]
+    if isinstance(record.get("variant"), str):
+        out["stage"] = record["variant"]
+    return out
+
+
+def recorded_dataset(pred_dir: str | Path) -> Path:
+    """The dataset a predictions folder was made from: ``PRED/method.json``'s ``dataset`` (written by
+    ``hcm-baseline`` from ``OBS/observations.json``). A missing or bad record is a :class:`FormatError`."""
+    from hcm.io.validate import load_json
+
+    pred_dir = Path(pred_dir)
+    if not pred_dir.is_dir():
+        raise FormatError(pred_dir, None, "a folder of seq_XXXXX.npz predictions", "no such folder")
+    path = pred_dir / "method.json"
+    if not path.is_file():
+        raise FormatError(path, None, "the run record hcm-baseline writes (or pass --gt DATASET)", "no such file")
+    record = load_json(path)
+    if not isinstance(record, dict):
+        raise FormatError(path, None, "a JSON object", type(record).__name__)
+    if "dataset" not in record:
+        raise FormatError(path, "dataset", "the dataset the observations came from (or pass --gt DATASET)", "missing")
+    dataset = record["dataset"]
+    if not isinstance(dataset, str) or not dataset:
+        raise FormatError(path, "dataset", "the dataset folder the observations came from (or pass --gt DATASET)",
+                          f"{dataset!r} (observations without hcm-perceive's observations.json)")
+    if not (Path(dataset) / "index.json").is_file():
+        raise FormatError(path, "dataset", "an existing dataset folder with index.json (or pass --gt DATASET)",
+                          f"{dataset}: no such dataset")
+    return Path(dataset)
 
 
 def _score_sequence(job: tuple[str, Path, Path, int, float, tuple[str, ...]]) -> SequenceResult | str:

@@ -23,15 +23,12 @@ from typing import Any
 import matplotlib
 import numpy as np
 
-matplotlib.use("Agg")  # files only; never a window
-import matplotlib.pyplot as plt  # noqa: E402
-
-from evaluation.metrics import PAPER_METRICS, UNITS  # noqa: E402
-from evaluation.plots import plot_topdown  # noqa: E402
-from hcm.errors import FormatError, HCMInputError  # noqa: E402
-from hcm.io.atomic import write_text  # noqa: E402
-from hcm.io.dataset import Dataset  # noqa: E402
-from hcm.io.predictions import read_prediction  # noqa: E402
+from evaluation.metrics import PAPER_METRICS, UNITS
+from evaluation.plots import new_figure, plot_topdown
+from hcm.errors import FormatError, HCMInputError
+from hcm.io.atomic import write_text
+from hcm.io.dataset import Dataset
+from hcm.io.predictions import read_prediction
 
 FORMATS = {".md": "markdown", ".tex": "latex", ".html": "html"}
 #: The breakdown the bar charts use (``hcm-eval`` computes it by default).
@@ -259,7 +256,6 @@ def _png_uri(data: bytes) -> str:
 def _fig_png(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
     return buf.getvalue()
 
 
@@ -313,10 +309,11 @@ def heuristic_bar_pngs(entries: Sequence[Entry], *, field: str = BAR_FIELD) -> l
         return []
     labels = sorted(groups)
     width = 0.8 / len(entries)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     out = []
     for m in PAPER_METRICS:
-        fig, ax = plt.subplots(figsize=(4.2, 3.0))
+        fig = new_figure(figsize=(4.2, 3.0))
+        ax = fig.subplots()
         drawn = 0
         for i, e in enumerate(entries):
             bd = (e.results.get("breakdowns") or {}).get(field) or {}

@@ -1,4 +1,4 @@
-"""Matching predicted tracks to ground-truth people (DESIGN §6).
+"""Matching predicted tracks to ground-truth people (docs/metrics.md, "Track matching").
 
 A track and a person are compared by their mean box IoU over the frames both have; the
 Hungarian algorithm (scipy's ``linear_sum_assignment``) maximises the total IoU and pairs

@@ -1,4 +1,4 @@
-"""Alignment-based metrics of human and camera motion (DESIGN §7), as pure functions.
+"""Alignment-based metrics of human and camera motion (docs/metrics.md), as pure functions.
 
 Every function takes metres and returns *per-item* errors in millimetres (per frame, or per
 frame and joint for foot sliding), so that a dataset statistic can pool items over people and

@@ -6,16 +6,23 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")  # files only; never a window
-import matplotlib.pyplot as plt  # noqa: E402
+from evaluation.matching import match_tracks, shared_frames
+from evaluation.metrics import ate_alignment, wa_alignment
+from hcm.conventions import ROOT_JOINT
+from hcm.io.atomic import atomic_open
+from hcm.io.dataset import SequenceGT
+from hcm.io.predictions import SequencePrediction
 
-from evaluation.matching import match_tracks, shared_frames  # noqa: E402
-from evaluation.metrics import ate_alignment, wa_alignment  # noqa: E402
-from hcm.conventions import ROOT_JOINT  # noqa: E402
-from hcm.geometry import camera_centers  # noqa: E402
-from hcm.io.atomic import atomic_open  # noqa: E402
-from hcm.io.dataset import SequenceGT  # noqa: E402
-from hcm.io.predictions import SequencePrediction  # noqa: E402
+
+def new_figure(**kwargs):
+    """A figure drawn with the Agg canvas, outside pyplot: files only, never a window, and no global
+    backend switch (``matplotlib.use``), so importing or calling this leaves the user's backend as it was."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def plot_topdown(gt: SequenceGT, pred: SequencePrediction, out: str | Path, *, title: str = "") -> None:
@@ -25,13 +32,14 @@ def plot_topdown(gt: SequenceGT, pred: SequencePrediction, out: str | Path, *, t
     alignment, applied to its camera and people alike; without a predicted camera each track
     gets its own WA-MPJPE alignment.
     """
-    fig, ax = plt.subplots(figsize=(6, 6))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = new_figure(figsize=(6, 6))
+    ax = fig.subplots()
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     gt_c = gt.camera.centers
     ax.plot(gt_c[:, 0], gt_c[:, 1], "k-", lw=2, label="camera (GT)")
     world = None
     if pred.has_camera:
-        pc = camera_centers(pred.R_cw, pred.t_cw)
+        pc = pred.camera.centers
         world = ate_alignment(pc, gt_c, with_scale=True)
         pc = world.apply(pc)
         ax.plot(pc[:, 0], pc[:, 1], "k--", lw=1.5, label="camera (pred, Sim(3)-aligned)")
@@ -64,4 +72,3 @@ def plot_topdown(gt: SequenceGT, pred: SequencePrediction, out: str | Path, *, t
     fig.tight_layout()
     with atomic_open(out, "wb") as f:
         fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)

@@ -19,6 +19,7 @@ from hcm.errors import FormatError
 from hcm.geometry import project_points
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
+from hcm.io.scene import STATIC_SCENE_FILE, read_static_scene
 
 #: The visible surface may lie this far (m) in front of a visible joint: the body's thickness.
 BODY_TOLERANCE = 0.25
@@ -33,6 +34,7 @@ MAX_INTRINSICS_DRIFT = 1e-6  # px
 MIN_DOLLY_FOCAL_RATIO = 1.5
 MAX_USD_CAMERA_ERROR = 1e-3  # px
 MIN_CAMERA_ABOVE_TERRAIN = 0.0  # m: no camera centre below the ground under it
+MAX_CAMERA_OUTSIDE_SCENE = 0.0  # m: no camera centre beyond the scene's ground extent
 
 
 @dataclass
@@ -72,6 +74,7 @@ class SequenceCheck:
     n_people: int
     figures: dict[str, Figure] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # how something was checked (not failures)
 
     @property
     def ok(self) -> bool:
@@ -80,13 +83,14 @@ class SequenceCheck:
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "n_frames": self.n_frames, "frames_checked": self.frames_checked,
                 "n_people": self.n_people, "figures": {k: f.to_dict() for k, f in self.figures.items()},
-                "failures": list(self.failures), "ok": self.ok}
+                "failures": list(self.failures), "notes": list(self.notes), "ok": self.ok}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SequenceCheck:
         return cls(name=d["name"], n_frames=int(d["n_frames"]), frames_checked=int(d["frames_checked"]),
                    n_people=int(d["n_people"]),
-                   figures={k: Figure.from_dict(f) for k, f in d["figures"].items()}, failures=list(d["failures"]))
+                   figures={k: Figure.from_dict(f) for k, f in d["figures"].items()}, failures=list(d["failures"]),
+                   notes=list(d.get("notes", [])))
 
 
 @dataclass
@@ -104,6 +108,11 @@ class CheckReport:
         """Every failure: the dataset's, then each sequence's prefixed with its name."""
         return [f"dataset: {f}" for f in self.dataset_failures] + [
             f"{s.name}: {f}" for s in self.sequences for f in s.failures]
+
+    @property
+    def notes(self) -> list[str]:
+        """Every sequence's notes, prefixed with its name."""
+        return [f"{s.name}: {n}" for s in self.sequences for n in s.notes]
 
     @property
     def ok(self) -> bool:
@@ -221,7 +230,7 @@ def _check_files(seq_dir: Path, seq: SequenceGT, frames: np.ndarray, failures: l
 
     W, H, T = seq.meta["width"], seq.meta["height"], seq.n_frames
     problems = 0
-    # DESIGN §5: the RGB frames may be one rgb.mp4 instead of PNGs.
+    # docs/formats.md: the RGB frames may be one rgb.mp4 instead of PNGs.
     rgb_video = (seq_dir / "rgb.mp4").is_file()
     for kind in (DEPTH_DIR, MASK_DIR) if rgb_video else (RGB_DIR, DEPTH_DIR, MASK_DIR):
         missing = [t for t in range(T) if not frame_path(seq_dir, kind, t).is_file()]
@@ -278,7 +287,8 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
 
 
 def _spec_scene(seq_dir: Path):
-    """The sequence's scene from its ``spec.json`` (None without one)."""
+    """The sequence's scene from its ``spec.json``, rebuilt through ``generator.spec`` (a user scene
+    from its original file); None without a spec.json."""
     spec_path = seq_dir / "spec.json"
     if not spec_path.is_file():
         return None
@@ -289,6 +299,31 @@ def _spec_scene(seq_dir: Path):
     if not isinstance(spec, dict) or not isinstance(spec.get("scene"), dict):
         raise FormatError(spec_path, "scene", "the sequence's scene (a sequence spec)", repr(spec)[:60])
     return scene_from_dict(spec["scene"])
+
+
+def _spec_scene_id(seq_dir: Path) -> str | None:
+    """``scene.id`` of the sequence's ``spec.json`` read as JSON (no scene rebuilt); None if absent."""
+    from hcm.io.validate import load_json
+
+    spec_path = seq_dir / "spec.json"
+    spec = load_json(spec_path) if spec_path.is_file() else None
+    scene = spec.get("scene") if isinstance(spec, dict) else None
+    return str(scene["id"]) if isinstance(scene, dict) and "id" in scene else None
+
+
+def sequence_scene(seq_dir: Path) -> tuple[Any, str | None]:
+    """The static scene the camera figures are measured against, and a note when it is not the
+    sequence's ``scene_static.npz``: that file (self-contained: no generator.spec, no user scene
+    file); for a dataset made before it, ``spec.json``'s scene rebuilt through ``generator.spec``;
+    ``(None, note)`` with neither."""
+    static = seq_dir / STATIC_SCENE_FILE
+    if static.is_file():
+        return read_static_scene(static), None
+    scene = _spec_scene(seq_dir)
+    if scene is None:
+        return None, f"no {STATIC_SCENE_FILE} and no spec.json: the camera-vs-scene figures are not measured"
+    return scene, (f"no {STATIC_SCENE_FILE} (a dataset made before it): the scene was rebuilt from spec.json "
+                   "through generator.spec")
 
 
 def _camera_above_terrain(scene, seq: SequenceGT) -> Figure:
@@ -303,14 +338,14 @@ def _camera_above_terrain(scene, seq: SequenceGT) -> Figure:
 
 def _camera_outside_scene(scene, seq: SequenceGT) -> Figure:
     """Largest horizontal distance ``(m)`` of a camera centre outside the scene's ground extent (0 when
-    every centre is over the ground). Reported, not checked: the generator does not yet keep cameras
-    over the ground (docs/check.md)."""
+    every centre is over the ground; no figure without a scene). Checked against 0: the generator keeps
+    its cameras 0.5 m inside the extent (``generator.cameras.MIN_EXTENT_MARGIN``; docs/check.md)."""
     if scene is None:
-        return Figure(None, None, "<=", "max", 0)
+        return Figure(None, MAX_CAMERA_OUTSIDE_SCENE, "<=", "max", 0)
     xmin, ymin, xmax, ymax = scene.extent
     xy = seq.camera.centers[:, :2]
     outside = np.linalg.norm(xy - np.clip(xy, [xmin, ymin], [xmax, ymax]), axis=1)  # distance to the rectangle
-    return Figure(float(outside.max()), None, "<=", "max", len(xy))
+    return Figure(float(outside.max()), MAX_CAMERA_OUTSIDE_SCENE, "<=", "max", len(xy))
 
 
 def _check_intrinsics(seq: SequenceGT, figures: dict[str, Figure]) -> None:
@@ -420,6 +455,13 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
             bbox_err.append(float(np.max(np.abs(mask_box(own) - p.bbox[r]))))
             vf, has_pixels = float(p.visible_fraction[r]), bool(own.any())
             n_vf_bad += int(vf > 1.0 or (vf > 0) != has_pixels)
+    scene, note = sequence_scene(seq_dir)
+    if note:
+        result.notes.append(note)
+    spec_id = _spec_scene_id(seq_dir) if note is None else None
+    if spec_id is not None and spec_id != scene.id:  # a scene_static.npz of another sequence
+        problems += 1
+        failures.append(f"format: {STATIC_SCENE_FILE} holds scene {scene.id!r}, spec.json scene {spec_id!r}")
     figs["format_problems"] = Figure(float(problems), 0.0, "<=", "count", len(frames))
     usd = seq_dir / "scene.usdc"
     usd_err = [_usd_camera_error(usd, seq, frames[:: max(1, len(frames) // 5)])] if usd.is_file() else []
@@ -432,7 +474,6 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
     figs["visible_fraction_bad"] = Figure(float(n_vf_bad), 0.0, "<=", "count", len(bbox_err))
     _check_joints(seq, figs, failures)
     _check_intrinsics(seq, figs)
-    scene = _spec_scene(seq_dir)
     figs["camera_above_terrain_m"] = _camera_above_terrain(scene, seq)
     figs["camera_outside_scene_m"] = _camera_outside_scene(scene, seq)
     for name, fig in figs.items():
@@ -469,4 +510,4 @@ def check_dataset(root: str | Path, *, stride: int = 1, sequences: list[str] | N
 
 
 __all__ = ["BODY_TOLERANCE", "CheckReport", "Figure", "SequenceCheck", "check_dataset", "check_sequence",
-           "joint_visibility", "mask_box", "pixel_of"]
+           "joint_visibility", "mask_box", "pixel_of", "sequence_scene"]

@@ -55,6 +55,13 @@ def format_report(report: CheckReport) -> str:
     lines = ["  ".join(x.ljust(w) for x, w in zip(r, widths)).rstrip() for r in [header, *rows]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     lines.extend(f"FAIL {f}" for f in report.failures)
+    by_note: dict[str, list[str]] = {}
+    for seq in report.sequences:
+        for note in seq.notes:
+            by_note.setdefault(note, []).append(seq.name)
+    for note, names in by_note.items():  # one line per kind of note, however many sequences it concerns
+        more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+        lines.append(f"NOTE {', '.join(names[:3])}{more}: {note}")
     n_frames = sum(s.frames_checked for s in report.sequences)
     lines.append(f"checked {n_frames} frames of {len(report.sequences)} sequence(s) in {report.seconds:.2f} s "
                  f"(stride {report.stride})")

@@ -3,7 +3,7 @@
     generate_dataset(GeneratorConfig(seed=0, n_frames=90), Path("out"), n=25,
                      options=GenerateOptions(workers=2, quality="preview"))
 
-Every sequence is a pure function of ``(config, index)`` (DESIGN §10), so
+Every sequence is a pure function of ``(config, index)`` (docs/generator.md), so
 
 - ``shard=(K, N)`` makes the sequences whose index is ``K`` modulo ``N`` (several machines, one folder);
 - a rerun skips complete sequences, redoes broken ones and removes what a killed run left half done;

@@ -1,10 +1,10 @@
-"""Ground truth of one person from the spec's geometry and the rendered masks and depth (DESIGN §5).
+"""Ground truth of one person from the spec's geometry and the rendered masks and depth (docs/groundtruth.md).
 
 Everything 3D comes from ``hcm.body`` on the spec's motion; the render only decides what is hidden.
 Definitions (docs/groundtruth.md):
 
 - the pixel of a 2D point ``(u, v)`` is ``(floor(v + 0.5), floor(u + 0.5))`` (pixel centres at integers,
-  DESIGN §3); the point is *in the image* when ``-0.5 <= u < W - 0.5``, ``-0.5 <= v < H - 0.5`` and its
+  docs/conventions.md); the point is *in the image* when ``-0.5 <= u < W - 0.5``, ``-0.5 <= v < H - 0.5`` and its
   camera depth is positive;
 - ``joint_visible``: in the image, the instance mask at its pixel is the person's own id, and the visible
   surface there is at most :data:`BODY_THICKNESS` in front of the joint. A joint hidden by the person's own

@@ -4,7 +4,7 @@
     uv = body_uv(body)                             # (F, 3, 2) per face corner, origin bottom-left
     tex = paint_body_texture(look, body)           # (1024, 1024, 3) uint8 sRGB
 
-Regions come from each vertex's dominant skinning bone (``body.vertex_labels``, DESIGN §12) refined by
+Regions come from each vertex's dominant skinning bone (``body.vertex_labels``, docs/body.md) refined by
 the T-pose position (how far down the thigh, along the upper arm, where on the head): skin by
 default, shirt on the torso and the upper arms (+ forearms with long sleeves), the lower garment on
 the hips and thighs (+ shins for trousers), shoes on the feet, hair on the top and back of the head.

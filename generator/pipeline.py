@@ -1,4 +1,4 @@
-"""One sequence, from its spec to a complete folder (DESIGN §5), written atomically.
+"""One sequence, from its spec to a complete folder (docs/formats.md), written atomically.
 
     spec = make_spec(config, index)
     result = generate_sequence(spec, out_root, quality="preview")     # out_root/seq_00003/
@@ -26,13 +26,16 @@ import numpy as np
 
 from generator.scenes import Lighting
 from generator.groundtruth import BodyTrack, sequence_ground_truth, terrain_contacts
+from generator.scenes.static import static_scene
 from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
 from hcm.body import get_body_model
 from hcm.io.dataset import SequenceGT, write_sequence
 from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
+from hcm.io.scene import STATIC_SCENE_FILE, write_static_scene
 
 GENERATOR_VERSION = "0.4.0"
-#: Files a complete sequence folder holds besides the per-frame folders.
+#: Files a complete sequence folder holds besides the per-frame folders. (``scene_static.npz`` is
+#: written too but not required: sequences made before it existed stay complete.)
 SEQUENCE_FILES = ("meta.json", "camera.npz", "people.npz", "camera_tum.txt", "spec.json")
 #: Texture sizes (pixels) of the ground and obstacle materials and of a person's body.
 MATERIAL_TEXTURE_SIZE = 512
@@ -118,7 +121,7 @@ class _Frames:
 
 
 def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str) -> dict:
-    """``meta.json`` (DESIGN §5): what a user of the sequence needs to know, JSON-ready."""
+    """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready."""
     return {
         "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
         "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
@@ -171,6 +174,8 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality), content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)
+    # The scene the queries of perception and hcm-check read, without generator.spec or a user's file.
+    write_static_scene(tmp / STATIC_SCENE_FILE, static_scene(content.scene))
     lap("ground_truth")
     if usd:
         write_usd(tmp / "scene.usdc", job, fps=spec.fps)

@@ -26,7 +26,7 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 from scipy.optimize import minimize
 
-from hcm.body import MID_PHENOTYPE, get_body_model, sample_phenotype
+from hcm.body import MID_PHENOTYPE, BodyModel, get_body_model, sample_phenotype
 from hcm.conventions import FOOT_JOINTS
 from hcm.body.phenotype import check_phenotype
 from hcm.errors import HCMInputError
@@ -270,18 +270,24 @@ def transform_motion(motion: Motion, yaw: float, pivot, offset, *, terrain_heigh
     return go, motion.body_pose.copy(), pelvis - r0
 
 
-def place_motion(motion: Motion, phenotype, yaw: float, pivot, offset, terrain_height: Callable) -> tuple[
-        np.ndarray, np.ndarray, np.ndarray]:
+def place_motion(motion: Motion, phenotype, yaw: float, pivot, offset, terrain_height: Callable, *,
+                 body_model: str | BodyModel = "anny") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The world ``(global_orient, body_pose, transl)`` of a raw clip placed as :func:`place_people` placed
-    it: put on the ground for this body (``phenotype (6,)``), turned, moved, lifted by the terrain. Used to
-    rebuild a placed person from its description (a sequence spec stores no arrays)."""
-    body = get_body_model("anny")
+    it: put on the ground for this body (``phenotype (6,)`` of ``body_model``, a name or a ``BodyModel``:
+    the one placement used), turned, moved, lifted by the terrain. Used to rebuild a placed person from its
+    description (a sequence spec stores no arrays)."""
+    body = _body(body_model)
     p = np.asarray(phenotype, dtype=np.float64)
     rest = body.rest_joints(p)
     grounded = put_on_ground(motion, rest, floor_z=float(body.rest_sole_z(p)))
     feet = body.joints(p, grounded.global_orient, grounded.body_pose, grounded.transl)[:, list(FOOT_JOINTS)]
     return transform_motion(grounded, yaw, pivot, offset, terrain_height=terrain_height, rest_pelvis=rest[0],
                             feet=feet)
+
+
+def _body(body_model: str | BodyModel) -> BodyModel:
+    """A body model given by name (``hcm.body.get_body_model``) or as an instance."""
+    return get_body_model(body_model) if isinstance(body_model, str) else body_model
 
 
 def _horizontal(J_xy: np.ndarray, pivot: np.ndarray, theta: np.ndarray, centre: np.ndarray) -> np.ndarray:
@@ -317,7 +323,8 @@ def _penalty(H: np.ndarray, others: list[np.ndarray], margin, clearance: float) 
 
 def place_people(scene, motions, rng: np.random.Generator, *, n_people: int, phenotypes=None,
                  clearance: float = 0.6, max_tries: int = 10, n_candidates: int = 256, n_refine: int = 4,
-                 group_radius: float | None = 8.0, population: str = "adult") -> Placement:
+                 group_radius: float | None = 8.0, population: str = "adult",
+                 body_model: str | BodyModel = "anny") -> Placement:
     """Place ``n_people`` people in ``scene`` one at a time.
 
     Args:
@@ -336,6 +343,8 @@ def place_people(scene, motions, rng: np.random.Generator, *, n_people: int, phe
         group_radius: every person's trajectory centre (mean pelvis xy) lies within this many metres of
             one focus point (a random navigable cell centre, drawn once), so the group can share a shot;
             ``None``: anywhere in the navigable area.
+        body_model: the body whose joints are placed (a ``hcm.body.get_body_model`` name or a
+            ``BodyModel``); the sequence spec's ``body_model``, so that realising the spec places the same joints.
 
     Returns:
         A :class:`Placement`; every pelvis and joint position lies in the navigable area.
@@ -362,7 +371,7 @@ def place_people(scene, motions, rng: np.random.Generator, *, n_people: int, phe
         if phen.shape != (n_people, len(MID_PHENOTYPE)):
             raise HCMInputError(f"phenotypes: expected shape ({n_people}, {len(MID_PHENOTYPE)}), got {phen.shape}")
         check_phenotype(phen, name="phenotypes")
-    body = get_body_model("anny")
+    body = _body(body_model)
     nav = scene.navigable
     free = nav.centers()[nav.cells]
     if len(free) == 0:

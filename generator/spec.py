@@ -33,7 +33,7 @@ from generator.cameras import (
 from generator.looks import Look, sample_look
 from generator.placement import PlacementError, ProceduralMotions, place_motion, place_people
 from generator.scenes import SCENE_FAMILIES, Scene, sample_scene
-from hcm.body import get_body_model
+from hcm.body import BODY_MODELS, get_body_model
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_text
 from hcm.io.dataset import CameraTrack
@@ -106,6 +106,8 @@ class GeneratorConfig:
     quality: str = "auto"
     samples: int = 16
     denoise: bool = True
+    #: The body model (``hcm.body.get_body_model`` name) that shapes, places and poses every person.
+    body_model: str = "anny"
 
     def __post_init__(self) -> None:
         def bad(key: str, expected: str) -> HCMInputError:
@@ -135,6 +137,8 @@ class GeneratorConfig:
             raise bad("quality", "one of " + ", ".join(QUALITIES))
         if not isinstance(self.samples, int) or not 1 <= self.samples <= 4096:
             raise bad("samples", "an integer in [1, 4096]")
+        if self.body_model not in BODY_MODELS:
+            raise bad("body_model", "one of " + ", ".join(BODY_MODELS))
         if self.motions != "builtin" and not Path(self.motions).is_dir():
             raise HCMInputError(f"--motions: expected 'builtin' or a folder of motion .npz files, got {self.motions!r}")
 
@@ -161,7 +165,7 @@ class GeneratorConfig:
         return {k: d[k] for k in CONTENT_FIELDS}
 
 
-CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes")
+CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes", "body_model")
 
 
 # --------------------------------------------------------------------------------------------- spec
@@ -297,12 +301,12 @@ def _draw(config: GeneratorConfig, seed: int, attempt: int, source, index: int) 
     rng = stage_rng(seed, attempt, "people")
     lo, hi = config.people
     n_people = int(rng.integers(lo, hi + 1))
-    placement = place_people(scene, source, rng, n_people=n_people, clearance=PERSON_CLEARANCE)
+    body = get_body_model(config.body_model)
+    placement = place_people(scene, source, rng, n_people=n_people, clearance=PERSON_CLEARANCE, body_model=body)
     rng = stage_rng(seed, attempt, "looks")
     looks = [sample_look(rng) for _ in placement.people]
     people = [PersonSpec(p.motion_id, p.motion_source, p.yaw, p.pivot, p.offset, p.phenotype, look)
               for p, look in zip(placement.people, looks)]
-    body = get_body_model("anny")
     joints = tuple(body.joints(np.asarray(p.phenotype), p.global_orient, p.body_pose, p.transl)
                    for p in placement.people)
     rng = stage_rng(seed, attempt, "camera")
@@ -344,7 +348,8 @@ def make_spec(config: GeneratorConfig, index: int) -> SequenceSpec:
             continue
         return SequenceSpec(sequence_name(index), int(index), config.seed, seed, config.n_frames, float(config.fps),
                             config.width, config.height, scene, people, camera, target, placement,
-                            failures + [{"attempt": attempt, "stage": "done", "reason": ""}])
+                            failures + [{"attempt": attempt, "stage": "done", "reason": ""}],
+                            body_model=config.body_model)
     raise HCMInputError(f"sequence {index}: no valid scene, placement and camera in {MAX_SEQUENCE_ATTEMPTS} "
                         f"attempts: " + "; ".join(f["reason"][:120] for f in failures))
 
@@ -385,7 +390,7 @@ def realize(spec: SequenceSpec) -> SequenceContent:
         if raw.n_frames != spec.n_frames:
             raise HCMInputError(f"{spec.name}: motion {p.motion_id!r} has {raw.n_frames} frames, "
                                 f"expected n_frames={spec.n_frames}")
-        go, bp, tr = place_motion(raw, phen, p.yaw, p.pivot, p.offset, scene.terrain_height)
+        go, bp, tr = place_motion(raw, phen, p.yaw, p.pivot, p.offset, scene.terrain_height, body_model=body)
         people.append(PersonContent(p, go, bp, tr))
     joints = tuple(body.joints(q.phenotype, q.global_orient, q.body_pose, q.transl) for q in people)
     cam = camera_from_dict(spec.camera)

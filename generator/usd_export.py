@@ -1,6 +1,6 @@
 """``scene.usdc`` of a sequence: terrain, obstacles, animated bodies and the animated camera.
 
-The OpenCV camera of the dataset (DESIGN §3) is converted here, at the USD boundary; the
+The OpenCV camera of the dataset (docs/conventions.md) is converted here, at the USD boundary; the
 formulas are in docs/usd.md. Time code = frame index; the stage is Z-up, in metres.
 """
 

@@ -1,4 +1,4 @@
-"""The one set of conventions used everywhere in HCM-bench (DESIGN §3).
+"""The one set of conventions used everywhere in HCM-bench (docs/conventions.md).
 
 World: right-handed, metres, +Z up, nominal ground z = 0. Cameras: OpenCV pinhole
 (x right, y down, z forward), world-to-camera extrinsics ``X_cam = R_cw @ X_world + t_cw``,
@@ -81,7 +81,7 @@ COCO17_KEYPOINT_NAMES: tuple[str, ...] = (
 NUM_COCO_KEYPOINTS: int = len(COCO17_KEYPOINT_NAMES)
 
 #: Blender's camera looks down its local -Z with +Y up; OpenCV's looks down +Z with +Y down.
-#: ``R_cw = BLENDER_TO_OPENCV_CAMERA @ R_blender_world_to_cam`` (DESIGN §3).
+#: ``R_cw = BLENDER_TO_OPENCV_CAMERA @ R_blender_world_to_cam`` (docs/conventions.md).
 BLENDER_TO_OPENCV_CAMERA = np.diag([1.0, -1.0, -1.0])
 
 #: Depth stored where a ray hits nothing (Blender writes 1e10 there; the dataset stores inf).
@@ -89,5 +89,5 @@ NO_HIT_DEPTH = np.inf
 
 
 def principal_point_unshifted(width: int, height: int) -> tuple[float, float]:
-    """Principal point of an unshifted camera under the pixel-centre convention of DESIGN §3."""
+    """Principal point of an unshifted camera under the pixel-centre convention of docs/conventions.md."""
     return width / 2.0 - 0.5, height / 2.0 - 0.5

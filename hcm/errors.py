@@ -6,7 +6,11 @@ from pathlib import Path
 
 
 class HCMInputError(Exception):
-    """Bad user input. The CLIs print ``str(error)`` as one line and exit with status 2."""
+    """Bad user input. The CLIs print ``str(error)`` as one line and exit with status 2.
+
+    Subclasses whose ``__init__`` takes other arguments than the message give a ``__reduce__``,
+    so that they survive pickling (they cross process boundaries in ``--workers`` runs).
+    """
 
 
 class FormatError(HCMInputError):
@@ -28,3 +32,8 @@ class FormatError(HCMInputError):
         if got is not None:
             msg += f", got {got}"
         super().__init__(msg)
+
+    def __reduce__(self):
+        # Exception pickles as ``cls(*self.args)``, i.e. with the message alone, which this __init__
+        # refuses: an error raised in a worker process would come back as a TypeError instead.
+        return (type(self), (self.file, self.key, self.expected, self.got))

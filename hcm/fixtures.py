@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from hcm.conventions import COCO17_KEYPOINT_NAMES, FPS, HCM24_JOINT_NAMES, NUM_BODY_JOINTS, principal_point_unshifted
-from hcm.geometry import axis_angle_to_matrix, camera_centers, look_at_R_cw, project_points
+from hcm.camera import CameraTrajectory
+from hcm.geometry import axis_angle_to_matrix, look_at_R_cw
 from hcm.io.dataset import CameraTrack, PersonGT, SequenceGT, write_index, write_sequence
 from hcm.io.predictions import PredictedTrack, SequencePrediction, write_prediction
 from hcm.kinematics import forward_kinematics
@@ -73,13 +74,12 @@ def orbit_camera(rng: np.random.Generator, n_frames: int, target: np.ndarray, wi
     eye = np.stack([target[:, 0] + radius * np.cos(angles), target[:, 1] + radius * np.sin(angles),
                     np.full(n_frames, rng.uniform(1.4, 1.9))], axis=-1)
     R_cw = look_at_R_cw(eye, target)
-    t_cw = -np.einsum("tij,tj->ti", R_cw, eye)
     f0 = width * rng.uniform(0.9, 1.2)
     f = f0 * (1.0 if static else 1.0 + 0.1 * np.sin(np.linspace(0, np.pi, n_frames)))
     cx, cy = principal_point_unshifted(width, height)
     K = np.zeros((n_frames, 3, 3))
     K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2], K[:, 2, 2] = f, f, cx, cy, 1.0
-    return CameraTrack(K=K, R_cw=R_cw, t_cw=t_cw)
+    return CameraTrack.from_centers(R_cw, eye, K=K)
 
 
 def _boxes(uv: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -115,7 +115,7 @@ def make_sequence(rng: np.random.Generator, name: str, *, n_frames: int = 30, n_
         first = int(rng.integers(0, max(1, n_frames // 10)))
         frames = np.arange(first, n_frames)
         sel = {k: v[frames] for k, v in p.items()}
-        uv, z = project_points(sel["joints_world"], camera.K[frames], camera.R_cw[frames], camera.t_cw[frames])
+        uv, z = camera[frames].project(sel["joints_world"])
         inside = (uv[..., 0] >= -0.5) & (uv[..., 0] <= width - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] <= height - 0.5)
         bbox, bbox_full, frac = _boxes(uv, width, height)
         foot_z = sel["joints_world"][..., 2]
@@ -154,11 +154,10 @@ def make_dataset(root: str | Path, rng: np.random.Generator, *, n_sequences: int
 
 def similarity_camera(R_cw: np.ndarray, t_cw: np.ndarray, s: float, R: np.ndarray,
                       t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Extrinsics of the same cameras after the world is mapped by ``x ↦ s R x + t``."""
-    C = camera_centers(R_cw, t_cw)
-    C2 = s * C @ R.T + t
-    R2 = R_cw @ R.T
-    return R2, -np.einsum("tij,tj->ti", R2, C2)
+    """Extrinsics of the same cameras after the world is mapped by ``x ↦ s R x + t``
+    (:meth:`hcm.camera.CameraTrajectory.apply_similarity` on bare arrays)."""
+    moved = CameraTrajectory.from_world_to_camera(R_cw, t_cw).apply_similarity(s, R, t)
+    return moved.R_cw, moved.t_cw
 
 
 def make_prediction(seq: SequenceGT, rng: np.random.Generator, *, joint_noise: float = 0.0,
@@ -173,11 +172,11 @@ def make_prediction(seq: SequenceGT, rng: np.random.Generator, *, joint_noise: f
         pred.tracks.append(PredictedTrack(track_id=10 + i, frames=person.frames.copy(), bbox=person.bbox.copy(),
                                           joints_world=joints, gt_person=i if with_gt_person else None))
     if with_camera:
-        R_cw, t_cw = seq.camera.R_cw, seq.camera.t_cw
+        camera = seq.camera
         if camera_noise:
-            C = camera_centers(R_cw, t_cw) + camera_noise * rng.standard_normal((seq.n_frames, 3))
-            t_cw = -np.einsum("tij,tj->ti", R_cw, C)
-        pred.R_cw, pred.t_cw = similarity_camera(R_cw, t_cw, s, R, t)
+            C = camera.centers + camera_noise * rng.standard_normal((seq.n_frames, 3))
+            camera = CameraTrajectory.from_centers(camera.R_cw, C)
+        pred.camera = camera.apply_similarity(s, R, t)
     return pred
 
 

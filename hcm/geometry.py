@@ -1,4 +1,4 @@
-"""Pure, batched geometry on numpy arrays (DESIGN §3 conventions).
+"""Pure, batched geometry on numpy arrays (docs/conventions.md).
 
 Every function broadcasts over leading batch dimensions, written ``...`` in the shapes below.
 Rotations are matrices inside the code, axis-angle in files and 6D for networks; the 6D

@@ -1,6 +1,6 @@
 """Forward kinematics on the HCM-24 (SMPL-24) tree, numpy.
 
-Semantics are SMPL's (DESIGN §4): local rotations are expressed in world-aligned rest frames,
+Semantics are SMPL's (docs/conventions.md): local rotations are expressed in world-aligned rest frames,
 the root rotation turns the body about the rest pelvis, and ``transl`` is added to every joint,
 so the pelvis lands at ``rest_joints[0] + transl``.
 """

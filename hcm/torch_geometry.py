@@ -1,6 +1,6 @@
 """Differentiable torch twins of the numpy geometry in :mod:`hcm.geometry` and :mod:`hcm.kinematics`.
 
-Same conventions as the numpy versions (DESIGN §3): axis-angle ``(..., 3)`` with the angle as the
+Same conventions as the numpy versions (docs/conventions.md): axis-angle ``(..., 3)`` with the angle as the
 norm, 6D = the first two *columns* of the matrix, SMPL forward kinematics with world-aligned rest
 frames where the pelvis lands at ``rest_joints[0] + transl``. Every function broadcasts over
 leading batch dimensions and keeps the dtype and device of its input; gradients stay finite at

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from baselines.baseline_cli import main as baseline_main
-from baselines.direct import run_direct
 from baselines.perception.noise import PRESETS
 from baselines.perception.perceive import perceive_dataset
+from baselines.runner import get_method, run_method
 from evaluation.evaluate import evaluate
 from hcm.fixtures import _COCO_FROM_HCM, _boxes, make_sequence
 from hcm.geometry import project_points
@@ -24,10 +24,11 @@ from hcm.io.dataset import write_index, write_sequence
 from hcm.io.validate import load_npz
 
 #: Documented ranges (docs/perception.md) of the direct baseline with ``noise=paper`` on the fixture
-#: below: its measured figures (PA-MPJPE 70.2, ACCEL 104.3, ATE 123.9) ±15%. ``paper`` itself is
+#: below: its measured figures (PA-MPJPE 70.2, ACCEL 75.8, ATE 76.4, with the SLAM scale of the first frames'
+#: scene depth, docs/perception.md) ±15%. ``paper`` itself is
 #: calibrated on generated sequences (benchmarks/calibrate_perception.py), where it lands within 2% of
 #: the paper's row; this fixture is a regression guard of the whole chain.
-PAPER_RANGES = {"PA-MPJPE": (59.7, 80.7), "ACCEL": (88.7, 119.9), "ATE": (105.3, 142.5)}
+PAPER_RANGES = {"PA-MPJPE": (59.7, 80.7), "ACCEL": (64.4, 87.2), "ATE": (64.9, 87.9)}
 
 
 def make_anny_dataset(root: Path, rng: np.random.Generator, *, n_sequences: int = 2, n_frames: int = 60,
@@ -62,7 +63,7 @@ def make_anny_dataset(root: Path, rng: np.random.Generator, *, n_sequences: int 
 
 def _score(gt: Path, tmp: Path, noise, tag: str) -> dict:
     perceive_dataset(gt, tmp / f"obs_{tag}", noise=noise, seed=0)
-    run_direct(gt, tmp / f"obs_{tag}", tmp / f"pred_{tag}")
+    run_method(get_method("direct"), tmp / f"obs_{tag}", tmp / f"pred_{tag}", options=None, progress=False)
     return evaluate(tmp / f"pred_{tag}", gt, n_bootstrap=10).overall
 
 
@@ -110,9 +111,9 @@ def small(tmp_path) -> Path:
 
 
 def test_cli_writes_predictions(small, capsys):
-    rc = baseline_main(["direct", "--data", str(small / "gt"), "--obs", str(small / "obs"), "--out", str(small / "pred")])
+    rc = baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "pred")])
     assert rc == 0
-    assert sorted(p.name for p in (small / "pred").iterdir()) == ["seq_00000.npz", "seq_00001.npz"]
+    assert sorted(p.name for p in (small / "pred").iterdir()) == ["method.json", "seq_00000.npz", "seq_00001.npz"]
     report = evaluate(small / "pred", small / "gt", n_bootstrap=10)
     assert report.overall["PA-MPJPE"] is not None and report.overall["ATE"] is not None
 
@@ -129,7 +130,7 @@ def test_refuses_frames_outside_dataset(small, capsys):
     frames = data["t0_frames"].copy()
     frames[-1] = 20  # the dataset has frames 0..19
     _rewrite(path, t0_frames=frames)
-    rc = baseline_main(["direct", "--data", str(small / "gt"), "--obs", str(small / "obs"), "--out", str(small / "pred")])
+    rc = baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "pred")])
     err = capsys.readouterr().err
     assert rc == 2
     assert "t0_frames" in err and "[0, 20)" in err and "tracks.npz" in err
@@ -140,8 +141,41 @@ def test_refuses_slam_of_wrong_length(small, capsys):
     path = small / "obs" / "seq_00000" / "slam.npz"
     data = load_npz(path)
     _rewrite(path, R_wc=data["R_wc"][:-1], t_wc=data["t_wc"][:-1])
-    rc = baseline_main(["direct", "--data", str(small / "gt"), "--obs", str(small / "obs"), "--out", str(small / "pred")])
+    rc = baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "pred")])
     err = capsys.readouterr().err
     assert rc == 2
     assert "slam.npz" in err and "R_wc" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_needs_no_dataset_same_bytes_and_workers(small, capsys):
+    """The observations carry all the direct baseline needs: with the dataset deleted its predictions are
+    byte-identical to the ones made while it existed (and to the dataset-reading path it replaced), and
+    two workers write the same bytes as one."""
+    import shutil
+
+    from baselines.direct import direct_sequence
+    from hcm.io.dataset import Dataset
+    from hcm.io.observations import read_observations
+    from hcm.io.predictions import write_prediction
+
+    ds = Dataset(small / "gt")
+    for name in ds.sequence_names:  # the former run_direct: lengths and body model read from the dataset
+        seq = ds.sequence(name, person_keys=("frames",))
+        obs = read_observations(small / "obs" / name, n_frames=seq.n_frames)
+        write_prediction(small / "ref" / f"{name}.npz", direct_sequence(obs, body_model=seq.meta["body_model"]))
+    assert baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "with")]) == 0
+    shutil.rmtree(small / "gt")
+    assert baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "without")]) == 0
+    assert baseline_main(["direct", "--obs", str(small / "obs"), "--out", str(small / "two"), "--workers", "2"]) == 0
+    # The deprecated --data is accepted and ignored, with a warning.
+    capsys.readouterr()
+    assert baseline_main(["direct", "--data", str(small / "gt"), "--obs", str(small / "obs"),
+                          "--out", str(small / "data")]) == 0
+    assert "--data is deprecated and ignored" in capsys.readouterr().err
+    names = ["seq_00000.npz", "seq_00001.npz"]
+    for name in names:
+        ref = (small / "ref" / name).read_bytes()
+        for folder in ("with", "without", "two", "data"):
+            assert (small / folder / name).read_bytes() == ref, (folder, name)
+    assert sorted(p.name for p in (small / "two").iterdir()) == ["method.json", *names]

@@ -1,4 +1,4 @@
-"""The Anny body model behind the HCM-24 interface (hcm.body, DESIGN §4).
+"""The Anny body model behind the HCM-24 interface (hcm.body, docs/body.md).
 
 One Anny instance per test session: ``get_body_model`` caches it per process.
 """

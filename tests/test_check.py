@@ -49,7 +49,7 @@ def _write_sequence(seq_dir: Path, rng: np.random.Generator, heuristic: str) -> 
     if heuristic == "dolly_zoom":
         K[:, 0, 0] *= np.linspace(1.0, 2.0, T)
         K[:, 1, 1] *= np.linspace(1.0, 2.0, T)
-    seq.camera.K = K
+    seq.camera = seq.camera.with_intrinsics(K)  # trajectories are frozen
     seq.meta["camera"]["heuristic"] = heuristic
     seq.meta["body_model"] = "anny"
     body = get_body_model("anny")
@@ -248,6 +248,27 @@ def test_shifted_bbox_fails(dataset):
 
     _rewrite_npz(dataset / "seq_00000" / "people.npz", p1_bbox=shift)
     assert _failed(check_dataset(dataset)) == {"bbox_error_px"}
+
+
+def test_camera_outside_the_scene_fails(dataset, capsys):
+    """camera_outside_scene_m: the farthest a camera centre lies beyond the ground's extent, checked
+    against 0. The pristine fixture's cameras stand over its 100 m ground; an extent shrunk to end 3 m
+    short of the easternmost camera centre (and to cover every y) fails with 3 m."""
+    assert check_dataset(dataset).sequences[0].figures["camera_outside_scene_m"].value == 0.0
+    seq_dir = dataset / "seq_00000"
+    C = -np.einsum("tji,tj->ti", *(load_npz(seq_dir / "camera.npz")[k] for k in ("R_cw", "t_cw")))
+    spec = json.loads((seq_dir / "spec.json").read_text())
+    xmin, ymin, xmax, ymax = spec["scene"]["extent"]
+    spec["scene"]["extent"] = [min(xmin, float(C[:, 0].min()) - 10.0), min(ymin, float(C[:, 1].min()) - 1.0),
+                               float(C[:, 0].max()) - 3.0, max(ymax, float(C[:, 1].max()) + 1.0)]
+    write_json(seq_dir / "spec.json", spec)
+    assert main([str(dataset)]) == 1
+    assert "camera_outside_scene_m: 3, expected <= 0" in capsys.readouterr().out
+    report = check_dataset(dataset)
+    fig = report.sequences[0].figures["camera_outside_scene_m"]
+    assert fig.threshold == 0.0 and not fig.passed and fig.value == pytest.approx(3.0, abs=1e-9)
+    assert _failed(report) == {"camera_outside_scene_m"} and report.sequences[1].ok
+    assert report.total()["camera_outside_scene_m"].value == pytest.approx(3.0, abs=1e-9)
 
 
 def test_bad_input_exits_2(dataset, tmp_path, capsys):

@@ -107,3 +107,65 @@ def test_console_script_runs_without_traceback(noisy_predictions, tiny_dataset):
     bad = subprocess.run([str(exe), str(noisy_predictions), "--gt", str(root)], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "seq_00000.npz: expected a readable pickle-free .npz file" in bad.stderr
+
+
+def _record(pred_dir: Path, **record) -> None:
+    atomic.write_json(pred_dir / "method.json", {"format": "hcm-method-run", "version": 1, "method": "direct", **record})
+
+
+def test_without_gt_scores_against_the_recorded_dataset(noisy_predictions, tiny_dataset, capsys):
+    root, _ = tiny_dataset
+    assert main([str(noisy_predictions), "--gt", str(root), "--format", "json"]) == 0
+    expected = json.loads(capsys.readouterr().out)["overall"]
+    _record(noisy_predictions, dataset=str(root.resolve()))
+    assert main([str(noisy_predictions), "--format", "json"]) == 0
+    printed = capsys.readouterr()
+    assert json.loads(printed.out)["overall"] == expected
+    assert f"hcm-eval: scoring against {root.resolve()}" in printed.err
+    # --gt overrides the record, even a record naming a folder that is gone.
+    _record(noisy_predictions, dataset=str(root.parent / "gone"))
+    assert main([str(noisy_predictions), "--gt", str(root), "--format", "json"]) == 0
+    printed = capsys.readouterr()
+    assert json.loads(printed.out)["overall"] == expected and "scoring against" not in printed.err
+
+
+@pytest.mark.parametrize("case", ["no record", "not an object", "no dataset key", "null dataset", "dataset gone"])
+def test_without_gt_a_bad_record_exits_2_with_one_line(noisy_predictions, tiny_dataset, capsys, case):
+    root, _ = tiny_dataset
+    path = noisy_predictions / "method.json"
+    if case == "not an object":
+        path.write_text("[1, 2]")
+    elif case == "no dataset key":
+        _record(noisy_predictions)
+    elif case == "null dataset":
+        _record(noisy_predictions, dataset=None)
+    elif case == "dataset gone":
+        _record(noisy_predictions, dataset=str(root.parent / "gone"))
+    assert main([str(noisy_predictions)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    pattern = {
+        "no record": r"method.json: expected the run record hcm-baseline writes \(or pass --gt DATASET\), got no such file",
+        "not an object": r"method.json: expected a JSON object, got list",
+        "no dataset key": r"method.json: key 'dataset': expected the dataset the observations came from .*, got missing",
+        "null dataset": r"method.json: key 'dataset': expected the dataset folder .*, got None",
+        "dataset gone": r"method.json: key 'dataset': expected an existing dataset folder with index.json .*gone: no such",
+    }[case]
+    assert err[0].startswith(f"hcm-eval: error: {noisy_predictions}") and re.search(pattern, err[0]), err[0]
+
+
+def test_run_records_logs_and_variant_folders_are_not_predictions(noisy_predictions, tiny_dataset, capsys):
+    """hcm-baseline's extras in PRED (method.json, logs/, a variant folder) are not scored or refused."""
+    root, _ = tiny_dataset
+    assert main([str(noisy_predictions), "--gt", str(root), "--format", "json"]) == 0
+    expected = json.loads(capsys.readouterr().out)
+    _record(noisy_predictions, dataset=str(root))
+    (noisy_predictions / "logs").mkdir()
+    (noisy_predictions / "logs" / "seq_00000.json").write_text("{}")
+    (noisy_predictions / "stage1").mkdir()
+    (noisy_predictions / "stage1" / "seq_00000.npz").write_bytes(b"not even an npz")
+    (noisy_predictions / "stage1" / "seq_00042.npz").write_bytes(b"an unknown sequence")
+    (noisy_predictions / "odd.npz").mkdir()  # a folder named like a prediction
+    assert main([str(noisy_predictions), "--gt", str(root), "--format", "json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["overall"] == expected["overall"] and got["per_sequence"] == expected["per_sequence"]

@@ -17,7 +17,10 @@ from generator.check import check_dataset
 from hcm.body import get_body_model
 from hcm.geometry import project_points
 from hcm.io.dataset import Dataset
+from hcm.io.atomic import write_npz
 from hcm.io.frames import frame_path, read_depth_exr, read_mask_png
+from hcm.io.scene import STATIC_SCENE_FILE
+from hcm.io.validate import load_npz
 
 TINY = ["--frames", "8", "--resolution", "160x90", "--quality", "preview", "--people", "1-3", "--quiet"]
 
@@ -45,7 +48,7 @@ def test_generated_dataset_passes_hcm_check(dataset):
     for f in ("DATASHEET.md", "contact_sheet.png"):
         assert (dataset / f).is_file()
     for name in ds.sequence_names:
-        for f in ("spec.json", "scene.usdc", "camera_tum.txt", "meta.json"):
+        for f in ("spec.json", "scene.usdc", "camera_tum.txt", "meta.json", STATIC_SCENE_FILE):
             assert (dataset / name / f).is_file()
 
 
@@ -101,7 +104,7 @@ def test_same_seed_gives_identical_ground_truth_and_from_spec_rerenders_it(datas
     again = tmp_path / "again"
     r = generate(again, "--n", "1", "--seed", "0")
     assert r.returncode == 0, r.stderr[-3000:]
-    for f in ("camera.npz", "people.npz", "spec.json"):
+    for f in ("camera.npz", "people.npz", "spec.json", STATIC_SCENE_FILE):
         assert (again / "seq_00000" / f).read_bytes() == (dataset / "seq_00000" / f).read_bytes(), f
     other = tmp_path / "from_spec"
     r = subprocess.run([sys.executable, "-m", "generator.cli", "--from-spec", str(dataset / "seq_00000" / "spec.json"),
@@ -191,8 +194,7 @@ def test_a_user_usd_scene_generates_and_checks(tmp_path):
 
 def test_hcm_check_reports_a_camera_outside_the_scene(dataset, tmp_path):
     """camera_outside_scene_m: the farthest a camera centre lies outside the ground's extent (0 inside);
-    reported, not checked (docs/check.md)."""
-    import json
+    checked against 0 (docs/check.md); the scene is read from scene_static.npz."""
     import shutil
 
     from generator.check import check_sequence
@@ -200,20 +202,19 @@ def test_hcm_check_reports_a_camera_outside_the_scene(dataset, tmp_path):
 
     seq = tmp_path / "seq_00000"
     shutil.copytree(dataset / "seq_00000", seq)
-    spec = json.loads((seq / "spec.json").read_text())
+    static = dict(load_npz(seq / STATIC_SCENE_FILE))  # what hcm-check reads the scene from
     C = Dataset(dataset).sequence("seq_00000", person_keys=("frames",)).camera.centers
     # The extent shrunk to end 3 m west of the easternmost camera centre, and to cover every y.
-    xmin, ymin, xmax, ymax = spec["scene"]["extent"]
-    spec["scene"]["extent"] = [min(xmin, float(C[:, 0].min()) - 10.0), min(ymin, float(C[:, 1].min()) - 1.0),
-                               float(C[:, 0].max()) - 3.0, max(ymax, float(C[:, 1].max()) + 1.0)]
-    (seq / "spec.json").write_text(json.dumps(spec))
+    xmin, ymin, xmax, ymax = static["extent"]
+    static["extent"] = np.array([min(xmin, float(C[:, 0].min()) - 10.0), min(ymin, float(C[:, 1].min()) - 1.0),
+                                 float(C[:, 0].max()) - 3.0, max(ymax, float(C[:, 1].max()) + 1.0)])
+    write_npz(seq / STATIC_SCENE_FILE, static)
     fig = check_sequence(seq).figures["camera_outside_scene_m"]
-    assert fig.threshold is None and fig.passed  # reported only
+    assert fig.threshold == 0.0 and not fig.passed  # checked: a camera off the ground fails
     assert abs(fig.value - 3.0) < 1e-9
 
 
 def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
-    import json
     import shutil
 
     from generator.check import check_sequence
@@ -223,9 +224,9 @@ def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
     first = check_sequence(seq).figures
     assert first["camera_above_terrain_m"].passed
     assert first["camera_outside_scene_m"].value is not None and first["camera_outside_scene_m"].value >= 0.0
-    spec = json.loads((seq / "spec.json").read_text())
-    spec["scene"]["terrain"]["base"] = 50.0  # the ground now lies 50 m higher: every camera is under it
-    (seq / "spec.json").write_text(json.dumps(spec))
+    static = dict(load_npz(seq / STATIC_SCENE_FILE))  # what hcm-check reads the scene from
+    static["terrain_base"] = np.asarray(50.0)  # the ground now lies 50 m higher: every camera is under it
+    write_npz(seq / STATIC_SCENE_FILE, static)
     result = check_sequence(seq)
     assert not result.figures["camera_above_terrain_m"].passed
     assert any("camera_above_terrain_m" in f for f in result.failures)

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from generator.cameras import (
-    CAMERA_CHOICES, HEURISTICS, MIN_OBSTACLE_CLEARANCE, MIN_TERRAIN_CLEARANCE, CameraPlacementError,
-    DollyZoomCamera, FlatScene, HandheldCamera, OrbitCamera, SceneQuery, StaticCamera, Subject, TrackingCamera,
-    camera_from_dict, camera_to_dict, check_camera, image_height, sample_camera, segment_clear,
+    CAMERA_CHOICES, HEURISTICS, MIN_EXTENT_MARGIN, MIN_OBSTACLE_CLEARANCE, MIN_TERRAIN_CLEARANCE,
+    CameraPlacementError, DollyZoomCamera, FlatScene, HandheldCamera, OrbitCamera, SceneQuery, StaticCamera, Subject,
+    TrackingCamera, camera_from_dict, camera_to_dict, check_camera, extent_margin, image_height, sample_camera,
+    segment_clear,
 )
 from generator.cameras.common import band_limited_noise, critically_damped, gaussian_smooth
 from hcm.errors import HCMInputError
@@ -20,11 +21,13 @@ CLIP = dict(n_frames=T, fps=FPS, width=W, height=H)
 
 
 class BoxScene:
-    """Flat ground at z = 0 and axis-aligned boxes; written here independently of FlatScene."""
+    """Flat ground at z = 0 and axis-aligned boxes over ``extent`` (None: unbounded); written here
+    independently of FlatScene."""
 
-    def __init__(self, boxes, ground=0.0):
+    def __init__(self, boxes, ground=0.0, extent=None):
         self.boxes = [(np.asarray(c, float), np.asarray(h, float)) for c, h in boxes]
         self.ground = ground
+        self.extent = extent
 
     def terrain_height(self, xy):
         return np.full(len(xy), self.ground)
@@ -112,6 +115,65 @@ def test_every_heuristic_meets_the_constraints(kind, solo, group):
             # +Z-up roll (camera x axis horizontal) everywhere but the handheld shake.
             roll = np.abs(tr.R_cw[:, 0, 2])
             assert roll.max() > 1e-3 if kind == "handheld" else roll.max() < 1e-9
+
+
+def _outside(C: np.ndarray, extent, margin: float = 0.0) -> float:
+    """Farthest horizontal distance (m) of the centres ``C (T, 3)`` beyond ``extent`` shrunk by
+    ``margin`` (0 inside), written here independently of the module."""
+    xmin, ymin, xmax, ymax = extent
+    dx = np.maximum(np.maximum(xmin + margin - C[:, 0], C[:, 0] - (xmax - margin)), 0.0)
+    dy = np.maximum(np.maximum(ymin + margin - C[:, 1], C[:, 1] - (ymax - margin)), 0.0)
+    return float(np.hypot(dx, dy).max())
+
+
+#: Grounds that end a few metres past the walks (they span x -3.8..0.5, y -4.3..0), so that unchecked
+#: draws of each heuristic leave them (measured: 2 to 14 in 20 draws) and the check has to redraw them.
+#: The dolly zoom travels metres along its axis (a 1.6-2.4x change of distance) and needs more room:
+#: 9 of its 20 unchecked draws leave the larger ground.
+EXTENTS = {kind: (-8.0, -8.0, 5.0, 4.0) for kind in HEURISTICS} | {"dolly_zoom": (-14.0, -14.0, 10.0, 10.0)}
+
+
+@pytest.mark.parametrize("kind", list(HEURISTICS))
+def test_every_heuristic_keeps_the_camera_over_the_ground(kind, solo, group):
+    cls, bounded = HEURISTICS[kind], BoxScene(SCENE.boxes, extent=EXTENTS[kind])
+    unchecked = [cls._draw(np.random.default_rng(s), solo, bounded, fps=FPS, width=W, height=H) for s in range(20)]
+    left = sum(_outside(c.trajectory(solo, **CLIP).centers, bounded.extent, MIN_EXTENT_MARGIN) > 0 for c in unchecked)
+    assert left > 0, kind  # the extent does constrain this heuristic
+    for subject in (solo, group):
+        for seed in range(10):
+            cam = sample_camera(kind, np.random.default_rng(seed), subject, bounded, **CLIP)
+            tr = cam.trajectory(subject, **CLIP)
+            assert _outside(tr.centers, bounded.extent, MIN_EXTENT_MARGIN) == 0.0, (kind, seed)
+            check = check_camera(tr, subject, bounded, width=W, height=H)
+            assert check.ok and check.min_extent_margin >= MIN_EXTENT_MARGIN
+
+
+def test_extent_check_and_its_errors(solo):
+    mean = solo.center(0).mean(axis=0)
+    cam = StaticCamera(eye=tuple(mean + [0.0, -6.0, 0.5]), target=tuple(mean), hfov_deg=70.0)
+    tr = cam.trajectory(solo, **CLIP)
+    C = tr.centers[0]
+    # The camera 2 m beyond the east side, 0.2 m inside it, and well inside: only the first two fail.
+    for east, ok in ((C[0] - 2.0, False), (C[0] + 0.2, False), (C[0] + 5.0, True)):
+        extent = (C[0] - 20.0, C[1] - 20.0, east, C[1] + 20.0)
+        check = check_camera(tr, solo, FlatScene(extent=extent), width=W, height=H)
+        assert check.ok == ok and check.min_extent_margin == pytest.approx(east - C[0])
+        assert ok or any("extent" in p for p in check.problems)
+    np.testing.assert_allclose(extent_margin((0.0, 0.0, 4.0, 2.0), np.array([[1.0, 0.5], [5.0, 1.0], [7.0, 6.0]])),
+                               [0.5, -1.0, -5.0])
+    assert check_camera(tr, solo, FlatScene(), width=W, height=H).min_extent_margin == np.inf  # unbounded
+    with pytest.raises(HCMInputError, match="extent"):
+        FlatScene(extent=(1.0, 0.0, 0.0, 1.0))
+
+    class NoExtent:
+        def terrain_height(self, xy):
+            return np.zeros(len(xy))
+
+        def obstacle_distance(self, points):
+            return np.full(len(points), np.inf)
+
+    with pytest.raises(HCMInputError, match="extent"):
+        StaticCamera.sample(np.random.default_rng(0), solo, NoExtent(), **CLIP)
 
 
 def test_obstacles_and_terrain_force_resampling_or_a_clear_error(solo):

@@ -199,3 +199,36 @@ def test_bad_input():
         Obstacle("x", "cone", (0, 0, 0), (1, 1, 1), 0.0, MAT)
     with pytest.raises(HCMInputError, match="scene dict"):
         Scene.from_dict({"id": "x"})
+
+
+@pytest.mark.slow
+def test_cameras_stay_over_the_ground_of_every_family(scenes):
+    """Every camera heuristic, on one scene of each family with two placed people, over several seeds:
+    each camera it finds keeps its centre at least MIN_EXTENT_MARGIN inside the scene's extent (a
+    heuristic may find none in a small scene: CameraPlacementError, never a camera outside)."""
+    from generator.cameras import HEURISTICS, MIN_EXTENT_MARGIN, CameraPlacementError, SceneQuery, Subject, sample_camera
+    from generator.placement import ProceduralMotions, place_people
+    from hcm.body import get_body_model
+
+    body = get_body_model("anny")
+    clip = dict(n_frames=60, fps=30.0, width=320, height=180)
+    found = tried = 0
+    for family in SCENE_FAMILIES:
+        sc = scenes[(family, 0)]
+        assert isinstance(sc, SceneQuery) and sc.extent == tuple(sc.extent)
+        pl = place_people(sc, ProceduralMotions(n_frames=60), np.random.default_rng(1), n_people=2)
+        subject = Subject(tuple(body.joints(np.asarray(p.phenotype), p.global_orient, p.body_pose, p.transl)
+                                for p in pl.people))
+        xmin, ymin, xmax, ymax = sc.extent
+        for kind in HEURISTICS:
+            for seed in range(2):
+                tried += 1
+                try:
+                    cam = sample_camera(kind, np.random.default_rng(seed), subject, sc, **clip)
+                except CameraPlacementError:
+                    continue
+                found += 1
+                C = cam.trajectory(subject, **clip).centers
+                inside = np.minimum.reduce([C[:, 0] - xmin, xmax - C[:, 0], C[:, 1] - ymin, ymax - C[:, 1]])
+                assert inside.min() >= MIN_EXTENT_MARGIN, (family, kind, seed, inside.min())
+    assert found >= 0.9 * tried, (found, tried)

@@ -1,12 +1,13 @@
 """Readers and writers of the three formats: round trips, validation messages, atomic writes."""
 
+import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
 from evo.tools import file_interface
 
-from hcm.errors import FormatError
+from hcm.errors import FormatError, HCMInputError
 from hcm.fixtures import make_prediction, make_sequence
 from hcm.io import atomic
 from hcm.io.dataset import Dataset, read_camera, read_sequence, write_sequence
@@ -140,6 +141,85 @@ def test_observations_round_trip_and_validation(tmp_path, rng):
         read_observations(tmp_path / "seq_00000", n_frames=20)
     with pytest.raises(FormatError, match=r"t3_frames': expected frame indices inside the ground truth \[0, 5\)"):
         read_observations(tmp_path / "seq_00000", n_frames=5)
+
+
+def _observations_with_intrinsics(tmp_path, rng, T=12) -> tuple[Path, SequenceObservations]:
+    track = ObservedTrack(3, np.arange(2, 10), np.tile([1.0, 2, 30, 60], (8, 1)), rng.random((8, 24, 3)),
+                          rng.standard_normal((8, 3)), rng.standard_normal((8, 23, 3)), rng.standard_normal((8, 3)),
+                          rng.random((8, 6)))
+    slam = Slam(R_wc=np.tile(np.eye(3), (T, 1, 1)), t_wc=rng.standard_normal((T, 3)),
+                points=rng.standard_normal((5, 3)), point_obs=np.array([[0, 4, 10.5, 20.0]]))
+    K = np.tile(np.array([[500.0, 0, 160], [0, 500, 90], [0, 0, 1]]), (T, 1, 1))
+    K[:, 0, 0] += np.arange(T)  # a zoom: per-frame intrinsics
+    obs = SequenceObservations("seq_00000", [track], slam, {"body_model": "anny"}, K=K, image_size=(320, 180))
+    write_observations(tmp_path / "seq_00000", obs)
+    return tmp_path / "seq_00000", obs
+
+
+def test_observations_intrinsics_round_trip(tmp_path, rng):
+    seq_dir, obs = _observations_with_intrinsics(tmp_path, rng)
+    back = read_observations(seq_dir)  # T from intrinsics.npz
+    assert back.n_frames == 12 and np.array_equal(back.K, obs.K) and back.K.dtype == np.float64
+    assert back.image_size == (320, 180) and back.meta == {"body_model": "anny"}
+    data = load_npz(seq_dir / "intrinsics.npz")
+    assert data["image_size"].dtype == np.int64 and data["image_size"].tolist() == [320, 180]
+    assert read_observations(seq_dir, n_frames=12).n_frames == 12
+    # The intrinsics fix T: they must agree with the dataset's length when one is given.
+    with pytest.raises(FormatError, match=r"intrinsics.npz: key 'K': expected shape \(T=20, 3, 3\), got \(12, 3, 3\)"):
+        read_observations(seq_dir, n_frames=20)
+    # Observations without intrinsics: K None, n_frames None; a rewrite without K removes the old file.
+    write_observations(seq_dir, SequenceObservations("seq_00000", obs.tracks, obs.slam, obs.meta))
+    assert not (seq_dir / "intrinsics.npz").exists()
+    bare = read_observations(seq_dir)
+    assert bare.K is None and bare.image_size is None and bare.n_frames is None
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("K", lambda K: K[:, :2], r"intrinsics.npz: key 'K': expected shape \(T=12, 3, 3\), got \(12, 2, 3\)"),
+    ("K", lambda K: np.where(np.arange(12)[:, None, None] == 4, np.nan, K),
+     r"intrinsics.npz: key 'K': expected finite values, got 9 NaN/inf entries"),
+    ("K", lambda K: -K, r"intrinsics.npz: key 'K': expected pinhole intrinsics"),
+    ("image_size", lambda s: np.array([320.0, 180.0]), r"intrinsics.npz: key 'image_size': expected dtype integer"),
+    ("image_size", lambda s: np.array([320, 0]), r"intrinsics.npz: key 'image_size': expected \(width, height\) > 0"),
+])
+def test_observations_intrinsics_validation(tmp_path, rng, key, value, message):
+    seq_dir, _ = _observations_with_intrinsics(tmp_path, rng)
+    data = dict(load_npz(seq_dir / "intrinsics.npz"))
+    data[key] = value(data[key])
+    atomic.write_npz(seq_dir / "intrinsics.npz", data)
+    with pytest.raises(FormatError, match=message):
+        read_observations(seq_dir)
+
+
+def test_observations_intrinsics_bound_slam_and_tracks(tmp_path, rng):
+    seq_dir, obs = _observations_with_intrinsics(tmp_path, rng)
+    data = dict(load_npz(seq_dir / "intrinsics.npz"))
+    atomic.write_npz(seq_dir / "intrinsics.npz", {**data, "K": data["K"][:9]})  # 9 frames: the track reaches 9
+    with pytest.raises(FormatError, match=r"t3_frames': expected frame indices inside the ground truth \[0, 9\)"):
+        read_observations(seq_dir)
+    atomic.write_npz(seq_dir / "intrinsics.npz", {**data, "K": data["K"][:11]})
+    with pytest.raises(FormatError, match=r"slam.npz: key 'R_wc': expected shape \(T=11, 3, 3\), got \(12, 3, 3\)"):
+        read_observations(seq_dir)
+    (seq_dir / "intrinsics.npz").unlink()
+    with pytest.raises(FormatError, match=r"intrinsics.npz: expected an existing .npz file"):
+        from hcm.io.observations import read_intrinsics
+        read_intrinsics(seq_dir / "intrinsics.npz")
+
+
+def test_errors_survive_pickling():
+    """Errors cross process boundaries (hcm-baseline --workers): they must come back as they were raised."""
+    from evaluation.evaluate import EvaluationInputError
+
+    e = FormatError("OBS/seq_00000/intrinsics.npz", "K", "finite values", "3 NaN/inf entries")
+    back = pickle.loads(pickle.dumps(e))
+    assert type(back) is FormatError and str(back) == str(e)
+    assert (back.file, back.key, back.expected, back.got) == (e.file, e.key, e.expected, e.got)
+    e2 = FormatError("x.npz", None, "an existing .npz file")
+    assert str(pickle.loads(pickle.dumps(e2))) == "x.npz: expected an existing .npz file"
+    h = pickle.loads(pickle.dumps(HCMInputError("--workers: expected at least 1, got 0")))
+    assert type(h) is HCMInputError and str(h) == "--workers: expected at least 1, got 0"
+    ev = pickle.loads(pickle.dumps(EvaluationInputError(["a: one", "b: two"])))
+    assert ev.problems == ["a: one", "b: two"] and str(ev) == "a: one\nb: two"
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path):

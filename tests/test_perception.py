@@ -20,7 +20,7 @@ from hcm.errors import HCMInputError
 from hcm.fixtures import make_dataset
 from hcm.geometry import axis_angle_to_matrix, camera_centers, rotation_angle, umeyama
 from hcm.io.dataset import read_sequence
-from hcm.io.observations import read_observations
+from hcm.io.observations import read_observations, read_observations_record
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,8 @@ def test_same_seed_same_bytes_other_seed_differs(fixture_data, tmp_path):
     for name, seed in (("a", 3), ("b", 3), ("c", 4)):
         perceive_dataset(fixture_data, tmp_path / name, noise="paper", seed=seed)
     files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
-    assert {f.name for f in files} == {"tracks.npz", "slam.npz", "meta.json"} and len(files) == 6
+    assert {f.name for f in files} == {"observations.json", "intrinsics.npz", "tracks.npz", "slam.npz", "meta.json"}
+    assert len(files) == 9
     for f in files:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
     assert (tmp_path / "a" / files[-1]).read_bytes() != (tmp_path / "c" / files[-1]).read_bytes()
@@ -240,3 +241,22 @@ def test_perceive_sequence_tracks_carry_ground_truth_frames(seq):
         keep = keeps[i]
         assert np.array_equal(t.frames, keep)
         assert t.keypoints_2d.shape == (len(keep), 24, 3) and np.all((t.phenotype >= 0) & (t.phenotype <= 1))
+
+
+def test_observations_carry_intrinsics_body_model_and_a_record(fixture_data, tmp_path):
+    """A method needs neither camera.npz (the true poses) nor the dataset's meta.json: the intrinsics, the
+    image size and the body model come with the observations; observations.json names the dataset."""
+    perceive_dataset(fixture_data, tmp_path / "o", noise="low", seed=5)
+    for name in ("seq_00000", "seq_00001"):
+        gt = read_sequence(fixture_data / name)
+        obs = read_observations(tmp_path / "o" / name)  # no n_frames: T comes from intrinsics.npz
+        assert obs.n_frames == gt.n_frames == 40
+        assert obs.K.dtype == np.float64 and np.array_equal(obs.K, gt.camera.K)
+        assert obs.image_size == (gt.meta["width"], gt.meta["height"]) == (320, 180)
+        assert obs.meta["body_model"] == gt.meta.get("body_model", "anny")
+        assert len(obs.slam.R_wc) == 40
+    record = read_observations_record(tmp_path / "o")
+    assert record["format"] == "hcm-observations" and record["version"] == 1
+    assert record["dataset"] == str(fixture_data.resolve()) and Path(record["dataset"]).is_absolute()
+    assert record["dataset_sequences"] == ["seq_00000", "seq_00001"]
+    assert record["noise"] == "low" and record["seed"] == 5 and record["slam"] == "simulated"

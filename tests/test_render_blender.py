@@ -100,8 +100,8 @@ def test_outputs_and_exact_instance_ids(rendered):
 
 @pytest.mark.slow
 def test_projected_joints_land_on_their_own_mask(rendered):
-    """DESIGN §9: projected ground-truth joints fall on their person's pixels, and the surface
-    seen there is in front of the joint by less than the body's thickness."""
+    """docs/architecture.md (what always holds): projected ground-truth joints fall on their person's
+    pixels, and the surface seen there is in front of the joint by less than the body's thickness."""
     on_own, total = 0, 0
     for p, joints in enumerate(rendered["joints"]):
         uv, z = project_points(joints, rendered["K"], rendered["R_cw"], rendered["t_cw"])

@@ -25,7 +25,7 @@ from hcm.io.observations import read_observations
 
 
 def test_colmap_pixel_convention():
-    """A blob centred on the pixel (30, 20) of DESIGN §3 is where COLMAP's SIFT puts (30.5, 20.5)."""
+    """A blob centred on the pixel (30, 20) of docs/conventions.md is where COLMAP's SIFT puts (30.5, 20.5)."""
     pycolmap = pytest.importorskip("pycolmap")
     v, u = np.mgrid[0:64, 0:96]
     img = (0.2 + 0.7 * np.exp(-((u - 30) ** 2 + (v - 20) ** 2) / (2 * 2.5**2))).astype(np.float32)

@@ -65,6 +65,37 @@ def test_realize_rebuilds_exactly_what_placement_placed():
     assert content.camera.n_frames == config.n_frames
 
 
+def test_the_config_body_model_reaches_placement_and_realisation(monkeypatch):
+    """No backend is hard-coded in drawing or placement: the config's body model is the one whose joints
+    are placed, recorded in the spec, and used again when the spec is realised."""
+    import generator.placement
+    import generator.spec
+
+    anny = get_body_model("anny")
+    asked: list[str] = []
+
+    def recording(name="anny", **kwargs):
+        asked.append(name)
+        return anny  # stands in for the other model: what matters is which name is asked for
+
+    monkeypatch.setattr(generator.spec, "get_body_model", recording)
+    monkeypatch.setattr(generator.placement, "get_body_model", recording)
+    spec = make_spec(GeneratorConfig(seed=2, body_model="smpl", **SMALL), 0)
+    assert spec.body_model == "smpl" and asked and set(asked) == {"smpl"}
+    asked.clear()
+    realize(spec)
+    assert asked and set(asked) == {"smpl"}
+    asked.clear()
+    place_people(Scene.from_dict(spec.scene), ProceduralMotions(n_frames=24), np.random.default_rng(0),
+                 n_people=1, body_model="smpl")
+    assert asked == ["smpl"]
+    # The default stays Anny, and a name that is no body model is refused with the option's name.
+    assert GeneratorConfig().body_model == "anny"
+    assert make_spec(GeneratorConfig(seed=2, **SMALL), 0).body_model == "anny"
+    with pytest.raises(HCMInputError, match="body-model"):
+        GeneratorConfig(body_model="mano")
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_drawn_sequences_keep_clearance_and_cameras_above_the_terrain(seed):
     config = GeneratorConfig(seed=seed, n_frames=30, width=320, height=180, people=(2, 4))

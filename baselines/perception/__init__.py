@@ -1,4 +1,4 @@
-"""Simulated perception (DESIGN §6): what ViTPose, HybrIK, ByteTrack and DROID-SLAM would give a method,
+"""Simulated perception (docs/perception.md): what ViTPose, HybrIK, ByteTrack and DROID-SLAM would give a method,
 made from the ground truth with seeded, documented noise (docs/perception.md)."""
 
 from baselines.perception.noise import PRESETS, NoisePreset, get_preset

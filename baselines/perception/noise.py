@@ -41,8 +41,13 @@ class NoisePreset:
     fragment_p: float = 0.0         # chance per frame that a track breaks and continues under a new id
     switch_p: float = 0.0           # chance per frame that two overlapping tracks swap identities
     box_jitter_rel: float = 0.02
-    # SLAM (DROID-SLAM-like)
-    slam_scale_log_std: float = 0.25 # log of the unknown scale
+    # SLAM (DROID-SLAM-like). Its scale (docs/perception.md, "SLAM scale"): one SLAM unit is the median
+    # depth of the scene in the first `slam_scale_frames` frames, times exp(slam_depth_scale_log_std N).
+    slam_scale_frames: int = 8       # frames whose scene depth sets the unit (DROID-SLAM's 8 warm-up keyframes)
+    slam_depth_scale_log_std: float = 0.2  # log-normal error of that depth estimate
+    # None: the model above. A number σ: the earlier scale exp(σ N) around 1 (nearly metric; σ = 0 for
+    # tests of a noise-free chain); an older meta.json's noise_params (0.25) reproduce the older SLAM.
+    slam_scale_log_std: float | None = None
     slam_trans_step: float = 0.0027  # random-walk std of the position drift per frame, metres
     slam_trans_motion: float = 0.0126 # extra drift per metre of camera motion
     slam_rot_step: float = 0.0012    # random-walk std of the rotation drift per frame, radians
@@ -65,7 +70,12 @@ class NoisePreset:
         return cls(**d)
 
     def scaled(self, name: str, factor: float) -> NoisePreset:
-        """Every error magnitude times ``factor`` (probabilities capped at 1; structure kept)."""
+        """Every error magnitude times ``factor`` (probabilities capped at 1; structure kept).
+
+        The SLAM scale is not an error magnitude and is kept: a monocular SLAM's unit is a gauge, as
+        right in one preset as in another (``slam_scale_frames``, ``slam_depth_scale_log_std`` and
+        ``slam_scale_log_std`` are not scaled), so presets differ in drift, not in scale.
+        """
         mags = ("kp_rel", "kp_floor_px", "pose_lowpass", "pose_white", "root_lowpass", "root_white", "depth_rel",
                 "shape_std", "shape_white", "box_jitter_rel", "slam_trans_step",
                 "slam_trans_motion", "slam_rot_step", "slam_jitter", "slam_point_std", "slam_obs_px")

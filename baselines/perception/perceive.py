@@ -1,4 +1,4 @@
-"""``perceive_dataset``: the simulated observations (DESIGN §6) of every sequence of a dataset.
+"""``perceive_dataset``: the simulated observations (docs/formats.md) of every sequence of a dataset.
 
 Random streams: ``np.random.default_rng([seed, sequence index, stream, person])`` with one stream per
 detector, so a change in one simulated detector leaves the others' noise as it was.
@@ -23,7 +23,13 @@ from baselines.perception.tracks import assign_tracks
 from hcm.errors import HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT
 from hcm.io.frames import RGB_DIR, frame_path
-from hcm.io.observations import ObservedTrack, SequenceObservations, Slam, write_observations
+from hcm.io.observations import (
+    ObservedTrack,
+    SequenceObservations,
+    Slam,
+    write_observations,
+    write_observations_record,
+)
 
 STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
 SLAM_MODES = ("simulated", "colmap")
@@ -36,13 +42,22 @@ def _rng(seed: int, index: int, stream: int, person: int = 0) -> np.random.Gener
 
 
 def _surface(seq_dir: Path | None):
-    """The static scene for SLAM points: spec.json's terrain and obstacles, else the ground plane."""
+    """The static scene for SLAM points: the sequence's ``scene_static.npz`` (terrain and obstacles, read
+    without the generator or a user scene's file); in a dataset from before that file, spec.json's scene
+    rebuilt through ``generator.spec`` (noted as such); else the ground plane."""
+    from hcm.io.scene import STATIC_SCENE_FILE, read_static_scene
+
+    if seq_dir is not None and (seq_dir / STATIC_SCENE_FILE).is_file():
+        return (scene_distance(read_static_scene(seq_dir / STATIC_SCENE_FILE)),
+                f"{STATIC_SCENE_FILE} scene (terrain and obstacles)")
     if seq_dir is None or not (seq_dir / "spec.json").is_file():
         return ground_plane, "ground plane z = 0 (no spec.json)"
     from generator.spec import read_spec, scene_from_dict
 
     spec = read_spec(seq_dir / "spec.json")
-    return scene_distance(scene_from_dict(spec.scene)), "spec.json scene (terrain and obstacles)"
+    return (scene_distance(scene_from_dict(spec.scene)),
+            f"spec.json scene (terrain and obstacles; no {STATIC_SCENE_FILE}: a dataset made before it, "
+            "rebuilt through generator.spec)")
 
 
 def _colmap_slam(seq: SequenceGT, tracks: list[ObservedTrack], seq_dir: Path | None, work_dir: Path,
@@ -113,27 +128,33 @@ def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset =
         slam_obs, _scale = simulate_slam(_rng(seed, index, STREAM_SLAM), cam, cover, W, H, preset, surface=surface)
         slam_meta = {"source": "simulated DROID-SLAM-like, unknown scale", "points_from": surface_note}
     meta = {"source": "simulated", "tool": "hcm-perceive", "noise": preset.name, "noise_params": preset.to_dict(),
-            "seed": int(seed), "sequence_index": int(index),
+            "seed": int(seed), "sequence_index": int(index), "body_model": seq.meta.get("body_model", "anny"),
+            "intrinsics": "the dataset's camera.npz K, exact",
             "keypoints_2d": "simulated ViTPose-like (HCM-24, dropped joints: x = y = 0, confidence 0)",
             "bodies": "simulated HybrIK-like, camera frame", "tracks": "simulated ByteTrack-like",
             "slam": slam_meta}
-    return SequenceObservations(name=seq.name, tracks=tracks, slam=slam_obs, meta=meta)
+    return SequenceObservations(name=seq.name, tracks=tracks, slam=slam_obs, meta=meta, K=cam.K.copy(),
+                                image_size=(W, H))
 
 
 def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | NoisePreset = "paper", seed: int = 0,
                      slam: str = "simulated", sequences: list[str] | None = None,
                      progress: Callable[[str, SequenceObservations], None] | None = None,
                      colmap_options: ColmapOptions | None = None) -> list[str]:
-    """Write ``OUT/seq_XXXXX/{tracks.npz, slam.npz, meta.json}`` for every sequence; return their names.
-    ``progress(name, observations)`` is called after each sequence is written. With ``slam="colmap"``
-    a sequence COLMAP builds no model of gets no ``slam.npz``; ``meta.json``'s ``slam.failed`` says why.
-    ``colmap_options`` default to ``ColmapOptions(seed=seed)``."""
+    """Write ``OUT/seq_XXXXX/{intrinsics.npz, tracks.npz, slam.npz, meta.json}`` for every sequence and
+    ``OUT/observations.json`` (the dataset's absolute path, its sequences, noise, seed, SLAM); return
+    the names. ``progress(name, observations)`` is called after each sequence is written. With
+    ``slam="colmap"`` a sequence COLMAP builds no model of gets no ``slam.npz``; ``meta.json``'s
+    ``slam.failed`` says why. ``colmap_options`` default to ``ColmapOptions(seed=seed)``."""
     if slam not in SLAM_MODES:
         raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
-    get_preset(noise)
+    preset = get_preset(noise)
     ds = Dataset(dataset)
     names = ds.sequence_names if sequences is None else list(sequences)
     out = Path(out)
+    write_observations_record(out, {"dataset": str(ds.root.resolve()), "dataset_sequences": ds.sequence_names,
+                                    "noise": preset.name, "noise_params": preset.to_dict(), "seed": int(seed),
+                                    "slam": slam})
     for stale in out.glob(".colmap-*"):  # scratch of a run that was killed
         shutil.rmtree(stale, ignore_errors=True)
     for name in names:

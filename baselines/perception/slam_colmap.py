@@ -4,10 +4,10 @@ and features on people masked out with the tracker's boxes.
 
 The boundary conventions live here and nowhere else:
 
-- COLMAP's pixel origin is the corner of the top-left pixel (its centre is (0.5, 0.5)); DESIGN §3
+- COLMAP's pixel origin is the corner of the top-left pixel (its centre is (0.5, 0.5)); docs/conventions.md
   puts pixel centres at integers. Principal points go in with +0.5 and observations come out with -0.5.
 - COLMAP's world is arbitrary in scale, orientation and origin. The result is re-expressed in the
-  first camera's frame (DESIGN §6: ``x_slam = R_cw[0] x + t_cw[0]``), scale left as COLMAP found it.
+  first camera's frame (docs/formats.md: ``x_slam = R_cw[0] x + t_cw[0]``), scale left as COLMAP found it.
 
 A sequence COLMAP builds no model of raises :class:`ColmapFailed`: structure from motion needs
 parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not register (in the largest model) get a pose interpolated between the nearest
@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from hcm.camera import CameraTrajectory
 from hcm.errors import HCMInputError
 from hcm.io.observations import Slam
 
@@ -35,17 +36,17 @@ class ColmapFailed(RuntimeError):
     """COLMAP built no model of a sequence (no parallax: a panning or static camera; or too little texture)."""
 
 
-#: COLMAP's pixel centre offset relative to DESIGN §3's.
+#: COLMAP's pixel centre offset relative to docs/conventions.md's.
 COLMAP_PIXEL_OFFSET = 0.5
 
 
 def to_colmap_pixels(uv: np.ndarray) -> np.ndarray:
-    """DESIGN §3 pixel coordinates ``(..., 2)`` (centres at integers) → COLMAP's (centres at +0.5)."""
+    """docs/conventions.md pixel coordinates ``(..., 2)`` (centres at integers) → COLMAP's (centres at +0.5)."""
     return np.asarray(uv, dtype=np.float64) + COLMAP_PIXEL_OFFSET
 
 
 def from_colmap_pixels(xy: np.ndarray) -> np.ndarray:
-    """COLMAP pixel coordinates ``(..., 2)`` → DESIGN §3's."""
+    """COLMAP pixel coordinates ``(..., 2)`` → docs/conventions.md's."""
     return np.asarray(xy, dtype=np.float64) - COLMAP_PIXEL_OFFSET
 
 
@@ -203,7 +204,7 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
 
     Args:
         rgb_paths: the T rendered frames, in order.
-        K: ``(T, 3, 3)`` per-frame intrinsics (DESIGN §3), held fixed in COLMAP.
+        K: ``(T, 3, 3)`` per-frame intrinsics (docs/conventions.md), held fixed in COLMAP.
         boxes: per frame, ``(n_t, 4)`` person boxes whose pixels get no features.
         work_dir: scratch folder (created; removed first if it exists).
         width, height: frame size in pixels.
@@ -303,14 +304,11 @@ def _slam_from_reconstruction(rec, T: int) -> Slam:
         t_cw[f] = pose.translation
         registered[f] = True
         frame_of[image_id] = f
-    R_wc = np.swapaxes(R_cw, -1, -2)
-    C = -np.einsum("tji,tj->ti", R_cw, t_cw)
-    R_wc, C = fill_unregistered(R_wc, C, registered)
+    colmap = CameraTrajectory.from_world_to_camera(R_cw, t_cw)
+    filled = CameraTrajectory.from_camera_to_world(*fill_unregistered(colmap.R_wc, colmap.centers, registered))
     # Into the first camera's frame: x_slam = R0 x + t0, with (R0, t0) frame 0's (possibly filled) pose.
-    R0 = R_wc[0].T
-    t0 = -R0 @ C[0]
-    R_wc_slam = R0 @ R_wc
-    t_wc_slam = C @ R0.T + t0
+    R0, t0 = filled.R_cw[0], filled.t_cw[0]
+    cameras = filled.relative_to(0)
     point_ids = sorted(rec.points3D)
     index = {pid: i for i, pid in enumerate(point_ids)}
     xyz = np.array([rec.points3D[pid].xyz for pid in point_ids], dtype=np.float64).reshape(-1, 3)
@@ -322,4 +320,4 @@ def _slam_from_reconstruction(rec, T: int) -> Slam:
                 obs.append((f, index[p2d.point3D_id], *p2d.xy))
     point_obs = np.array(sorted(obs), dtype=np.float64).reshape(-1, 4)
     point_obs[:, 2:] = from_colmap_pixels(point_obs[:, 2:])
-    return Slam(R_wc=R_wc_slam, t_wc=t_wc_slam, points=points, point_obs=point_obs, registered=registered)
+    return Slam.from_trajectory(cameras, points, point_obs, registered=registered)

@@ -1,6 +1,8 @@
 """Simulated SLAM (DROID-SLAM-like): camera-to-world poses in a frame of their own (the first camera at
-the origin, an unknown scale), random-walk drift in rotation and position that grows where people
-cover the image, and sparse static points on the scene's surfaces with noisy per-frame observations."""
+the origin; the unit of length set as a monocular SLAM sets it, by the depth of the scene seen in the
+first frames), random-walk drift in rotation and position that grows where people cover the image, and
+sparse static points on the scene's surfaces with noisy per-frame observations. docs/perception.md,
+"SLAM scale"."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import numpy as np
 
 from baselines.perception.bodies import ar1_noise
 from baselines.perception.noise import NoisePreset
-from hcm.geometry import axis_angle_to_matrix, camera_centers, project_points
+from hcm.geometry import axis_angle_to_matrix
+from hcm.camera import CameraTrajectory
 from hcm.io.dataset import CameraTrack
 from hcm.io.observations import Slam
 
@@ -19,7 +22,7 @@ SurfaceDistance = Callable[[np.ndarray], np.ndarray]
 
 
 def ground_plane(points: np.ndarray) -> np.ndarray:
-    """The nominal ground z = 0 (DESIGN §3): the scene of a dataset that ships no spec.json."""
+    """The nominal ground z = 0 (docs/conventions.md): the scene of a dataset that ships no spec.json."""
     return points[:, 2]
 
 
@@ -59,17 +62,69 @@ def sample_scene_points(rng: np.random.Generator, camera: CameraTrack, width: in
     keyframes (every 10th frame) to the first surface they hit."""
     keys = np.arange(0, camera.n_frames, 10)
     per = int(np.ceil(2 * n_points / len(keys)))
-    C = camera_centers(camera.R_cw, camera.t_cw)
+    C = camera.centers
     origins, dirs = [], []
     for k in keys:
-        uv1 = np.stack([rng.uniform(-0.5, width - 0.5, per), rng.uniform(-0.5, height - 0.5, per), np.ones(per)], -1)
-        rays_cam = uv1 @ np.linalg.inv(camera.K[k]).T
-        d = rays_cam @ camera.R_cw[k]            # R_wc @ ray, row-wise
+        uv = np.stack([rng.uniform(-0.5, width - 0.5, per), rng.uniform(-0.5, height - 0.5, per)], -1)
+        d = camera.rays(k, uv)
         dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
         origins.append(np.broadcast_to(C[k], (per, 3)))
     hits = cast_rays(np.concatenate(origins), np.concatenate(dirs), surface)
     hits = hits[np.all(np.isfinite(hits), axis=1)]
     return hits[:n_points]
+
+
+#: Pixels per frame, along x and y, of the regular grid whose rays measure the first frames' depth.
+SCALE_GRID = (32, 18)
+#: Sphere-tracing steps of those rays: enough to reach a ground plane 60 m away from 1.5 m up (~1.4°).
+DEPTH_STEPS = 512
+
+
+def first_frames_depth(camera: CameraTrack, width: int, height: int, surface: SurfaceDistance,
+                       n_frames: int) -> tuple[float, int]:
+    """Median camera-frame depth (z, metres) of the static scene seen in frames ``0 .. n_frames - 1``,
+    and the number of depths it is the median of.
+
+    Rays through a regular :data:`SCALE_GRID` of pixel centres per frame go to the first surface they
+    hit (:func:`cast_rays`, :data:`DEPTH_STEPS` steps); rays that hit nothing within 60 m (sky) are no
+    scene point and are left out. The median depth is the reciprocal of the median inverse depth. ``(nan, 0)`` when no ray hits.
+    """
+    nx, ny = SCALE_GRID
+    u = (np.arange(nx) + 0.5) * width / nx - 0.5
+    v = (np.arange(ny) + 0.5) * height / ny - 0.5
+    uu, vv = np.meshgrid(u, v)
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=-1)
+    frames = np.arange(min(int(n_frames), camera.n_frames))
+    C = camera.centers
+    origins, dirs = [], []
+    for k in frames:
+        d = camera.rays(k, uv)
+        dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
+        origins.append(np.broadcast_to(C[k], (len(uv), 3)))
+    # More steps than for the map points: a ray that grazes the ground 60 m away needs ~300 of them.
+    hits = cast_rays(np.concatenate(origins), np.concatenate(dirs), surface, steps=DEPTH_STEPS)
+    k = np.repeat(frames, len(uv))
+    z = np.einsum("nj,nj->n", camera.R_cw[k, 2], hits) + camera.t_cw[k, 2]
+    z = z[np.isfinite(z)]
+    return (float(np.median(z)), int(len(z))) if len(z) else (float("nan"), 0)
+
+
+def slam_scale(preset: NoisePreset, normal: float, camera: CameraTrack, width: int, height: int,
+               surface: SurfaceDistance) -> float:
+    """The scale ``s`` (SLAM units per metre) from one standard normal draw ``normal``.
+
+    ``slam_scale_log_std`` None (every preset): a monocular SLAM's unit, the median depth ``D`` of the
+    scene in the first ``slam_scale_frames`` frames (:func:`first_frames_depth`) times the log-normal
+    error ``exp(slam_depth_scale_log_std · normal)`` of that depth estimate: ``s = 1 / (D exp(σ N))``;
+    ``s = exp(-σ N)`` (metric but for that error) when no ray hits the scene. ``slam_scale_log_std`` a
+    number σ: the earlier model, ``s = exp(σ N)`` around 1 (nearly metric; σ = 0 is metric, for tests
+    of a noise-free chain).
+    """
+    if preset.slam_scale_log_std is not None:
+        return float(np.exp(preset.slam_scale_log_std * normal))
+    depth, n = first_frames_depth(camera, width, height, surface, preset.slam_scale_frames)
+    unit = (depth if n else 1.0) * np.exp(preset.slam_depth_scale_log_std * normal)
+    return float(1.0 / unit)
 
 
 def people_cover(bboxes: list[np.ndarray], frames: list[np.ndarray], n_frames: int, width: int,
@@ -85,14 +140,22 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
                   preset: NoisePreset, *, surface: SurfaceDistance | None = None) -> tuple[Slam, float]:
     """SLAM output and its scale ``s`` (SLAM units per metre, kept for the record, not given to methods).
 
-    The SLAM frame is the first camera's, scaled by ``s``: ``x_slam = s (R_cw[0] x + t_cw[0])``.
-    Drift: a position walk whose per-frame steps (AR(1), coefficient ``slam_step_rho``) have std
-    ``slam_trans_step + slam_trans_motion * |ΔC|``, plus per-frame jitter ``slam_jitter``, and a rotation
-    walk of std ``slam_rot_step`` per step; all times ``1 + slam_cover_gain * cover``.
+    The SLAM frame is the first camera's, scaled by ``s``: ``x_slam = s (R_cw[0] x + t_cw[0])``, with
+    ``s`` from :func:`slam_scale`: one SLAM unit is the median depth of the scene in the first frames
+    (times a small log-normal error), as a monocular SLAM sets it. The depth rays go to ``surface``, or
+    to the ground plane z = 0 without one (points are then not simulated).
+    Drift (metres, before scaling): a position walk whose per-frame steps (AR(1), coefficient
+    ``slam_step_rho``) have std ``slam_trans_step + slam_trans_motion * |ΔC|``, plus per-frame jitter
+    ``slam_jitter``, and a rotation walk of std ``slam_rot_step`` per step; all times
+    ``1 + slam_cover_gain * cover``. Points and their 3D noise are in the same frame and scale as the
+    poses; their observations are the true cameras' projections plus ``slam_obs_px`` noise.
     """
     T = camera.n_frames
-    C = camera_centers(camera.R_cw, camera.t_cw)
-    scale = float(np.exp(preset.slam_scale_log_std * rng.standard_normal()))
+    C = camera.centers
+    # The scale's one normal draw comes first, as in the earlier model, so the drift and the points
+    # draw the same numbers as before for a given seed.
+    scale = slam_scale(preset, float(rng.standard_normal()), camera, width, height,
+                       surface if surface is not None else ground_plane)
     R0, t0 = camera.R_cw[0], camera.t_cw[0]
     gain = 1.0 + preset.slam_cover_gain * cover
     step = np.zeros(T)
@@ -108,18 +171,20 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
     jitter[0] = 0.0
     drift_t = np.cumsum(dpos, axis=0) + jitter
     drift_R = axis_angle_to_matrix(np.cumsum(drot, axis=0))   # small angles: summed axis-angle is the walk
-    R_wc = drift_R @ R0 @ np.swapaxes(camera.R_cw, -1, -2)
+    R_wc = drift_R @ R0 @ camera.R_wc
     t_wc = scale * (C @ R0.T + t0 + drift_t)
     points = np.zeros((0, 3))
     point_obs = np.zeros((0, 4))
     if surface is not None and preset.slam_points > 0:
         world = sample_scene_points(rng, camera, width, height, surface, preset.slam_points)
         if len(world):
-            uv, z = project_points(np.broadcast_to(world, (T, *world.shape)), camera.K, camera.R_cw, camera.t_cw)
+            uv, z = camera.project(np.broadcast_to(world, (T, *world.shape)))
             inside = (z > 0.1) & (uv[..., 0] >= -0.5) & (uv[..., 0] <= width - 0.5) \
                 & (uv[..., 1] >= -0.5) & (uv[..., 1] <= height - 0.5)
             f, i = np.nonzero(inside)
             noisy_uv = uv[f, i] + preset.slam_obs_px * rng.standard_normal((len(f), 2))
             point_obs = np.concatenate([f[:, None], i[:, None], noisy_uv], axis=1).astype(np.float64)
             points = scale * (world @ R0.T + t0 + preset.slam_point_std * rng.standard_normal(world.shape))
-    return Slam(R_wc=R_wc, t_wc=t_wc, points=points, point_obs=point_obs, registered=np.ones(T, dtype=bool)), scale
+    slam = Slam.from_trajectory(CameraTrajectory.from_camera_to_world(R_wc, t_wc), points, point_obs,
+                                registered=np.ones(T, dtype=bool))
+    return slam, scale

@@ -8,7 +8,7 @@
     spec = camera_to_dict(cam)        # {"heuristic": "orbit", "params": {...}}, JSON-ready
     assert camera_from_dict(spec) == cam
 
-``scene`` is anything implementing :class:`SceneQuery` (``terrain_height``, ``obstacle_distance``).
+``scene`` is anything implementing :class:`SceneQuery` (``extent``, ``terrain_height``, ``obstacle_distance``).
 Every heuristic meets, or :meth:`~CameraHeuristic.sample` resamples until it meets, the constraints of
 :func:`check_camera`. See docs/cameras.md.
 """
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from generator.cameras.scene import FlatScene, SceneQuery, segment_clear
+from generator.cameras.scene import FlatScene, SceneQuery, extent_margin, segment_clear
 from generator.cameras.subject import Subject
 from generator.cameras.common import (
-    DEFAULT_MAX_TRIES, MIN_IN_VIEW_FRACTION, MIN_JOINTS_IN_VIEW, MIN_OBSTACLE_CLEARANCE, MIN_PERSON_CLEARANCE,
-    MIN_TERRAIN_CLEARANCE, CameraCheck, CameraHeuristic, CameraPlacementError, check_camera, people_in_view,
+    DEFAULT_MAX_TRIES, MIN_EXTENT_MARGIN, MIN_IN_VIEW_FRACTION, MIN_JOINTS_IN_VIEW, MIN_OBSTACLE_CLEARANCE,
+    MIN_PERSON_CLEARANCE, MIN_TERRAIN_CLEARANCE, CameraCheck, CameraHeuristic, CameraPlacementError, check_camera, people_in_view,
 )
 from generator.cameras.fixed import PanCamera, StaticCamera
 from generator.cameras.moving import ArcCamera, OrbitCamera, TrackingCamera
@@ -80,9 +80,9 @@ def camera_from_dict(data: dict[str, Any]) -> CameraHeuristic:
 
 
 __all__ = [
-    "CAMERA_CHOICES", "DEFAULT_MAX_TRIES", "HEURISTICS", "MIN_IN_VIEW_FRACTION", "MIN_JOINTS_IN_VIEW",
-    "MIN_OBSTACLE_CLEARANCE", "MIN_PERSON_CLEARANCE", "MIN_TERRAIN_CLEARANCE", "ArcCamera", "CameraCheck",
+    "CAMERA_CHOICES", "DEFAULT_MAX_TRIES", "HEURISTICS", "MIN_EXTENT_MARGIN", "MIN_IN_VIEW_FRACTION",
+    "MIN_JOINTS_IN_VIEW", "MIN_OBSTACLE_CLEARANCE", "MIN_PERSON_CLEARANCE", "MIN_TERRAIN_CLEARANCE", "ArcCamera", "CameraCheck",
     "CameraHeuristic", "CameraPlacementError", "DollyZoomCamera", "FlatScene", "HandheldCamera", "OrbitCamera",
     "PanCamera", "SceneQuery", "StaticCamera", "Subject", "TrackingCamera", "camera_from_dict", "camera_to_dict",
-    "check_camera", "image_height", "people_in_view", "sample_camera", "segment_clear",
+    "check_camera", "extent_margin", "image_height", "people_in_view", "sample_camera", "segment_clear",
 ]

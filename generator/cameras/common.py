@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from generator.cameras.scene import SceneQuery, segment_clear
+from generator.cameras.scene import SceneQuery, extent_margin, scene_extent, segment_clear
 from generator.cameras.subject import Subject
 from hcm.conventions import HCM24_JOINT_NAMES, ROOT_JOINT, principal_point_unshifted
 from hcm.errors import HCMInputError
@@ -23,6 +23,10 @@ MIN_TERRAIN_CLEARANCE = 0.3
 MIN_OBSTACLE_CLEARANCE = 0.3
 #: ... and at least this far from every joint of every present person (metres).
 MIN_PERSON_CLEARANCE = 0.5
+#: ... and at least this far inside the scene's ground extent (``SceneQuery.extent``), horizontally
+#: (metres): a camera beyond the ground films the edge of the world. 0.5 m, as the navigable area keeps
+#: its cell centres 0.5 m inside the extent: a camera stands where a person may stand.
+MIN_EXTENT_MARGIN = 0.5
 #: Fraction of frames that must show at least one person.
 MIN_IN_VIEW_FRACTION = 0.9
 #: A person is in view where at least this many of the 24 joints project inside the image in front of
@@ -185,6 +189,9 @@ class CameraCheck:
     in_view_fraction: float
     in_view: np.ndarray  # (T,) bool: some person is in view
     problems: tuple[str, ...]
+    #: Least signed horizontal distance of a camera centre inside the extent's border (negative:
+    #: outside it; ``+inf``: an unbounded scene).
+    min_extent_margin: float = math.inf
 
     @property
     def ok(self) -> bool:
@@ -217,8 +224,10 @@ def check_camera(track: CameraTrack, subject: Subject, scene: SceneQuery, *, wid
     problems = []
     arrays_ok = all(np.all(np.isfinite(a)) for a in (track.K, track.R_cw, track.t_cw))
     if not arrays_ok:
-        return CameraCheck(-np.inf, -np.inf, -np.inf, 0.0, np.zeros(track.n_frames, bool), ("non-finite camera arrays",))
+        return CameraCheck(-np.inf, -np.inf, -np.inf, 0.0, np.zeros(track.n_frames, bool), ("non-finite camera arrays",),
+                           -np.inf)
     C = camera_centers(track.R_cw, track.t_cw)
+    inside = extent_margin(scene_extent(scene), C[:, :2])
     terrain = C[:, 2] - np.asarray(scene.terrain_height(C[:, :2]), dtype=np.float64)
     obstacle = np.asarray(scene.obstacle_distance(C), dtype=np.float64)
     person = np.inf
@@ -228,7 +237,7 @@ def check_camera(track: CameraTrack, subject: Subject, scene: SceneQuery, *, wid
             person = min(person, float(d.min()))
     in_view = people_in_view(track, subject, scene, width, height).any(axis=0)
     frac = float(in_view.mean())
-    tmin, omin = float(terrain.min()), float(obstacle.min())
+    tmin, omin, emin = float(terrain.min()), float(obstacle.min()), float(inside.min())
     if tmin < MIN_TERRAIN_CLEARANCE:
         problems.append(f"camera {tmin:.2f} m above the terrain at frame {int(terrain.argmin())} "
                         f"(need >= {MIN_TERRAIN_CLEARANCE})")
@@ -237,9 +246,13 @@ def check_camera(track: CameraTrack, subject: Subject, scene: SceneQuery, *, wid
                         f"(need >= {MIN_OBSTACLE_CLEARANCE})")
     if person < MIN_PERSON_CLEARANCE:
         problems.append(f"camera {person:.2f} m from a person (need >= {MIN_PERSON_CLEARANCE})")
+    if emin < MIN_EXTENT_MARGIN:
+        where = f"{emin:.2f} m inside" if emin >= 0 else f"{-emin:.2f} m outside"
+        problems.append(f"camera {where} the scene's ground extent at frame {int(inside.argmin())} "
+                        f"(need >= {MIN_EXTENT_MARGIN} m inside)")
     if frac < MIN_IN_VIEW_FRACTION:
         problems.append(f"a person is in view in {100 * frac:.0f}% of the frames (need >= {100 * MIN_IN_VIEW_FRACTION:.0f}%)")
-    return CameraCheck(tmin, omin, person, frac, in_view, tuple(problems))
+    return CameraCheck(tmin, omin, person, frac, in_view, tuple(problems), emin)
 
 
 # ----------------------------------------------------------------------------- base class
@@ -311,7 +324,8 @@ class CameraHeuristic:
     @classmethod
     def sample(cls, rng: np.random.Generator, subject: Subject, scene: SceneQuery, *, n_frames: int, fps: float,
                width: int, height: int, max_tries: int = DEFAULT_MAX_TRIES):
-        """Draw parameters from ``rng`` until the track meets every constraint (:func:`check_camera`).
+        """Draw parameters from ``rng`` until the track meets every constraint (:func:`check_camera`,
+        the scene's ground extent included).
 
         Raises :class:`CameraPlacementError` (an :class:`HCMInputError`) after ``max_tries`` failures,
         with the problems of the last tries.
@@ -320,6 +334,7 @@ class CameraHeuristic:
         check_int("max_tries", max_tries, 1, 10**6)
         if not isinstance(rng, np.random.Generator):
             raise HCMInputError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
+        scene_extent(scene)  # a scene without a valid extent is refused before any draw
         seen: list[str] = []
         for _ in range(int(max_tries)):
             try:

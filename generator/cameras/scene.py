@@ -6,8 +6,9 @@ Scene writers (``generator/scenes``) implement it; :class:`FlatScene` is a minim
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Optional, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -16,7 +17,15 @@ from hcm.errors import HCMInputError
 
 @runtime_checkable
 class SceneQuery(Protocol):
-    """Terrain and obstacles of a scene, as the camera heuristics query them (world, metres, +Z up)."""
+    """Ground extent, terrain and obstacles of a scene, as the camera heuristics query them (world,
+    metres, +Z up).
+
+    ``extent`` is ``(xmin, ymin, xmax, ymax)`` of the ground (cameras stand over it, see
+    ``generator.cameras.common.MIN_EXTENT_MARGIN``), or ``None`` for ground without an edge.
+    """
+
+    #: ``(xmin, ymin, xmax, ymax)`` of the ground, metres; ``None``: unbounded.
+    extent: Optional[tuple[float, float, float, float]]
 
     def terrain_height(self, xy: np.ndarray) -> np.ndarray:
         """Ground height ``(N,)`` under the points ``xy (N, 2)``."""
@@ -30,7 +39,7 @@ class SceneQuery(Protocol):
 
 @dataclass(frozen=True)
 class FlatScene:
-    """Flat ground at ``ground_z`` with axis-aligned box obstacles.
+    """Flat ground at ``ground_z`` with axis-aligned box obstacles, over ``extent`` (``None``: unbounded).
 
     ``boxes`` holds ``(center (3,), half_size (3,))`` pairs. ``obstacle_distance`` is the exact signed
     distance to the union of the boxes (``+inf`` without boxes).
@@ -38,8 +47,11 @@ class FlatScene:
 
     ground_z: float = 0.0
     boxes: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = field(default_factory=tuple)
+    extent: Optional[tuple[float, float, float, float]] = None
 
     def __post_init__(self) -> None:
+        if self.extent is not None:
+            object.__setattr__(self, "extent", check_extent(self.extent, "FlatScene.extent"))
         for i, (c, h) in enumerate(self.boxes):
             if np.shape(c) != (3,) or np.shape(h) != (3,) or np.any(np.asarray(h) <= 0):
                 raise HCMInputError(f"FlatScene: boxes[{i}] must be (center (3,), half_size (3,) > 0), got {c!r}, {h!r}")
@@ -57,6 +69,43 @@ class FlatScene:
             inside = np.minimum(np.max(q, axis=-1), 0.0)
             out = np.minimum(out, outside + inside)
         return out
+
+
+def check_extent(extent: Any, name: str = "scene extent") -> Optional[tuple[float, float, float, float]]:
+    """``extent`` as ``(xmin, ymin, xmax, ymax)`` Python floats with ``xmin < xmax`` and ``ymin < ymax``
+    (``None`` stays ``None``: unbounded), else :class:`HCMInputError` naming ``name``."""
+    if extent is None:
+        return None
+    try:
+        out = tuple(float(v) for v in extent)
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != 4 or not all(math.isfinite(v) for v in out) or not (out[0] < out[2] and out[1] < out[3]):
+        raise HCMInputError(f"{name}: expected (xmin, ymin, xmax, ymax) finite with xmin < xmax and "
+                            f"ymin < ymax, or None, got {extent!r}")
+    return out  # type: ignore[return-value]
+
+
+def scene_extent(scene: Any) -> Optional[tuple[float, float, float, float]]:
+    """The checked ``extent`` of a :class:`SceneQuery` (``None``: unbounded); a scene without the
+    attribute raises :class:`HCMInputError`."""
+    if not hasattr(scene, "extent"):
+        raise HCMInputError(f"scene: expected a SceneQuery with an 'extent' attribute ((xmin, ymin, xmax, ymax) "
+                            f"of the ground, or None), got a {type(scene).__name__} without one")
+    return check_extent(scene.extent, f"{type(scene).__name__}.extent")
+
+
+def extent_margin(extent: Optional[tuple[float, float, float, float]], xy: np.ndarray) -> np.ndarray:
+    """Signed horizontal distance ``(N,)`` of ``xy (N, 2)`` to the border of ``extent``: positive inside
+    (the distance to the nearest side), negative outside (minus the distance to the rectangle);
+    ``+inf`` for an unbounded scene."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    if extent is None:
+        return np.full(len(xy), np.inf)
+    lo, hi = np.array(extent[:2]), np.array(extent[2:])
+    inside = np.minimum(xy - lo, hi - xy).min(axis=1)
+    outside = np.linalg.norm(xy - np.clip(xy, lo, hi), axis=1)
+    return np.where(outside > 0, -outside, inside)
 
 
 def segment_clear(scene: SceneQuery, a: np.ndarray, b: np.ndarray, *, margin: float = 0.02,

@@ -16,7 +16,7 @@ Each frame is rendered up to three ways:
    and do not depend on the quality.
 3. *Solo* id renders (``unoccluded=True``): only some persons visible, restricted by a render border
    to their projected vertex boxes; the count of each person's pixels is what its silhouette covers
-   with nothing in front (the denominator of the visible fraction, DESIGN §5). Persons whose boxes
+   with nothing in front (the denominator of the visible fraction, docs/groundtruth.md). Persons whose boxes
    do not overlap share one solo render: alone in the picture, their silhouettes cannot touch.
 """
 
@@ -201,7 +201,7 @@ def person_boxes(vertices: np.ndarray, K: np.ndarray, R_cw: np.ndarray, t_cw: np
         return None
     if np.any(z <= CLIP_START):
         return 0, 0, width, height
-    # Pixel j covers u in [j - 0.5, j + 0.5) (pixel centres on integers, DESIGN §3).
+    # Pixel j covers u in [j - 0.5, j + 0.5) (pixel centres on integers, docs/conventions.md).
     c0 = int(np.floor(uv[:, 0].min() + 0.5)) - margin
     c1 = int(np.floor(uv[:, 0].max() + 0.5)) + 1 + margin
     r0 = int(np.floor(uv[:, 1].min() + 0.5)) - margin

@@ -6,7 +6,7 @@ Blender; :func:`apply_camera` writes it onto a ``bpy`` camera object, keyframed 
 Blender's camera looks down its local −Z with +Y up (``R_cw = diag(1, −1, −1) R_blender_wc``ᵀ);
 its focal length is ``lens / sensor_width · W`` pixels with the horizontal sensor fit; its
 principal point sits at the image centre moved by ``shift_x, shift_y`` in units of the image width
-(the larger side). With pixel (0, 0) at the centre of the top-left pixel (DESIGN §3):
+(the larger side). With pixel (0, 0) at the centre of the top-left pixel (docs/conventions.md):
 
     cx = W/2 − 0.5 − shift_x · W        cy = H/2 − 0.5 + shift_y · W
 

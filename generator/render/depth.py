@@ -1,7 +1,7 @@
 """Reading Blender's passes back: planar depth and exact instance ids from multilayer OpenEXR files.
 
 Blender 5.0 writes the Z pass of Workbench and Cycles as planar camera depth in metres, with 1e10
-where nothing was hit (DESIGN §11); the dataset stores ``inf`` there. The id render stores instance
+where nothing was hit (docs/rendering.md); the dataset stores ``inf`` there. The id render stores instance
 id ``k`` as the red value ``k / ID_SCALE`` (exact in float32), with anti-aliasing off.
 """
 

@@ -3,12 +3,13 @@
 Everything is plain data (dataclasses of floats, ints, strings and lists) with ``to_dict`` /
 ``from_dict`` that round-trip exactly through JSON. Geometry queries are numpy-only:
 
+    scene.extent                                     (xmin, ymin, xmax, ymax) of the ground, metres
     scene.terrain_height(xy (N, 2)) -> (N,)          height of the ground, metres
     scene.obstacle_distance(points (N, 3)) -> (N,)   signed distance to the nearest obstacle
                                                       (negative inside), metres
     scene.is_navigable(xy (N, 2)) -> (N,) bool       inside a labelled navigable cell
 
-World: metres, +Z up (DESIGN §3). See ``docs/scenes.md``.
+World: metres, +Z up (docs/conventions.md). See ``docs/scenes.md``.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hcm.errors import HCMInputError
+from hcm.io.scene import check_points
 
 OBSTACLE_SHAPES = ("box", "cylinder", "sphere")
 
@@ -35,13 +37,6 @@ def _check_xy(xy, name: str = "xy") -> np.ndarray:
     a = np.asarray(xy, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 2:
         raise HCMInputError(f"{name}: expected an array of shape (N, 2), got shape {a.shape}")
-    return a
-
-
-def _check_points(p, name: str = "points") -> np.ndarray:
-    a = np.asarray(p, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 3:
-        raise HCMInputError(f"{name}: expected an array of shape (N, 3), got shape {a.shape}")
     return a
 
 
@@ -323,7 +318,8 @@ class Scene:
     Attributes:
         id: stable identifier (``<family>/<seed>``).
         family: the scene family.
-        extent: ``(xmin, ymin, xmax, ymax)`` of the ground, metres.
+        extent: ``(xmin, ymin, xmax, ymax)`` of the ground, metres (the ground slab's rectangle; part of
+            the cameras' ``SceneQuery``: camera centres stay inside it).
         terrain: the height field.
         ground_material: the ground surface.
         obstacles: solid primitives.
@@ -350,7 +346,7 @@ class Scene:
     def obstacle_distance(self, points) -> np.ndarray:
         """Signed distance ``(N,)`` from ``points (N, 3)`` to the nearest obstacle (negative inside);
         ``+inf`` when the scene has no obstacles. The terrain is not an obstacle."""
-        p = _check_points(points)
+        p = check_points(points)
         d = np.full(len(p), np.inf)
         for ob in self.obstacles:
             d = np.minimum(d, ob.distance(p))

@@ -27,12 +27,12 @@ from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from generator.scenes.model import NavGrid
 from generator.scenes.navigation import BODY_HEIGHTS, margin_field
 from hcm.errors import HCMInputError
 from hcm.io.atomic import file_sha256
+from hcm.io.scene import ObstacleField, grid_height
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 BLEND_SUFFIXES = (".blend",)
@@ -42,9 +42,6 @@ ROLE_PREFIXES = (("NavArea", "navarea"), ("Ground", "ground"), ("Terrain", "grou
 HEIGHT_CELL_MAX = 0.05
 #: Cap on height-map cells; beyond it the cell grows (a 250 m x 250 m scene still fits at 5 cm).
 HEIGHT_MAP_MAX_CELLS = 25_000_000
-#: Spacing of the surface samples of obstacles, metres, and the cap on their number.
-SAMPLE_SPACING = 0.05
-MAX_SAMPLES = 3_000_000
 DEFAULT_COLOR = (0.6, 0.6, 0.6)
 _REPO = Path(__file__).resolve().parents[2]
 
@@ -228,109 +225,8 @@ def _rasterize(tris: np.ndarray, origin: tuple[float, float], cell: float, shape
 
 
 # --------------------------------------------------------------------------------------------- obstacles
-def _surface_samples(tris: np.ndarray, spacing: float) -> np.ndarray:
-    """Points ``(P, 3)`` on a barycentric grid of every triangle, sub-edges at most ``spacing`` long, so
-    every surface point lies within ``spacing / sqrt(3)`` of a sample."""
-    L = np.max(np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2), axis=1)
-    n = np.maximum(np.ceil(L / spacing), 1).astype(np.int64)
-    out = []
-    for k in np.unique(n):
-        i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-        keep = (i + j) <= k
-        bary = np.stack([k - i[keep] - j[keep], i[keep], j[keep]], axis=1) / k  # (P, 3)
-        out.append(np.einsum("pc,fcd->fpd", bary, tris[n == k]).reshape(-1, 3))
-    return np.concatenate(out) if out else np.zeros((0, 3))
-
-
-def _is_closed(vertices: np.ndarray, faces: np.ndarray) -> bool:
-    """Every edge (vertices welded at 1 µm) is shared by exactly two triangles."""
-    _, weld = np.unique(np.round(vertices / 1e-6).astype(np.int64), axis=0, return_inverse=True)
-    f = weld.reshape(-1)[faces]
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    e = e[e[:, 0] != e[:, 1]]
-    if len(e) == 0:
-        return False
-    _, counts = np.unique(e, axis=0, return_counts=True)
-    return bool(np.all(counts == 2))
-
-
-def _winding(points: np.ndarray, tris: np.ndarray, chunk: int = 2_000_000) -> np.ndarray:
-    """Generalised winding number ``(N,)`` of ``tris (F, 3, 3)`` at ``points (N, 3)`` (±1 inside a
-    closed mesh, 0 outside), by the Van Oosterom–Strackee solid angle."""
-    out = np.zeros(len(points))
-    step = max(1, chunk // max(len(tris), 1))
-    for s in range(0, len(points), step):
-        d = tris[None] - points[s:s + step, None, None, :]  # (n, F, 3, 3)
-        a, b, c = d[..., 0, :], d[..., 1, :], d[..., 2, :]
-        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
-        num = np.einsum("nfi,nfi->nf", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("nfi,nfi->nf", a, b) * lc + np.einsum("nfi,nfi->nf", b, c) * la
-               + np.einsum("nfi,nfi->nf", c, a) * lb)
-        out[s:s + step] = np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
-    return out
-
-
-class ObstacleField:
-    """Lower bound of the signed distance to a set of obstacle meshes.
-
-    Surface samples at spacings ``s_k = s, 4 s, ..., 256 s`` (every surface point within ``h_k =
-    s_k / sqrt(3)`` of a sample of level k). A point takes the distance to the nearest fine sample minus
-    ``h_0`` when one lies within :attr:`REACH` ``[0]``; else the next level (a nearest-neighbour search
-    bounded by its reach stays fast, where an unbounded one over dense flat samples is slow), never less
-    than what the level before ruled out. Inside a closed mesh (winding number): minus the distance to
-    the nearest sample that search found (a surface point, so at least the true distance).
-    """
-
-    #: Sample spacing of each level, in units of the fine spacing, and its search radius in the same
-    #: units (the last is unbounded): beyond level k's reach the bound is off by at most h_{k+1} /
-    #: (reach_k - h_k) = 12 % of the distance.
-    LEVEL_SCALE = (1.0, 4.0, 16.0, 64.0, 256.0)
-    REACH = (20.0, 80.0, 320.0, 1280.0, math.inf)
-
-    def __init__(self, meshes: list[UserMesh], *, spacing: float = SAMPLE_SPACING):
-        tris = [m.triangles for m in meshes]
-        allt = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
-        if len(allt):
-            area = 0.5 * np.linalg.norm(np.cross(allt[:, 1] - allt[:, 0], allt[:, 2] - allt[:, 0]), axis=1).sum()
-            # About 2 samples per spacing^2 of area; coarser when that exceeds the cap.
-            spacing = max(spacing, math.sqrt(2.0 * area / MAX_SAMPLES))
-        self.spacing = float(spacing)
-        self.h = self.spacing / math.sqrt(3.0) * (1.0 + 1e-9)  # the fine level's bound
-        self.levels: list[tuple[cKDTree, float, float]] = []  # (tree, h, reach)
-        if len(allt):
-            for scale, reach in zip(self.LEVEL_SCALE, self.REACH):
-                samples = _surface_samples(allt, self.spacing * scale)
-                # Sliding-midpoint trees: several times faster than balanced ones on flat, grid-like samples.
-                tree = cKDTree(samples, balanced_tree=False, compact_nodes=False)
-                self.levels.append((tree, self.h * scale, reach * self.spacing))
-        self.n_samples = int(self.levels[0][0].n) if self.levels else 0
-        self.closed = [(t, t.reshape(-1, 3).min(axis=0), t.reshape(-1, 3).max(axis=0))
-                       for m, t in zip(meshes, tris) if _is_closed(m.vertices, m.faces)]
-
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """``(N,)`` lower bound of the signed distance at ``points (N, 3)``; ``+inf`` without obstacles."""
-        if not self.levels:
-            return np.full(len(points), np.inf)
-        lower = np.full(len(points), -np.inf)  # outside: true distance >= lower
-        upper = np.full(len(points), np.inf)  # true distance <= upper (a sample distance)
-        todo = np.arange(len(points))
-        floor = -np.inf
-        for tree, h, reach in self.levels:
-            d, _ = tree.query(points[todo], distance_upper_bound=reach, workers=-1)
-            hit = np.isfinite(d)
-            lower[todo[hit]] = np.maximum(d[hit] - h, floor)
-            upper[todo[hit]] = d[hit]
-            todo = todo[~hit]
-            floor = reach - h
-            if len(todo) == 0:
-                break
-        inside = np.zeros(len(points), dtype=bool)
-        for t, lo, hi in self.closed:
-            box = np.all((points >= lo - 1e-9) & (points <= hi + 1e-9), axis=1) & ~inside
-            if box.any():
-                idx = np.flatnonzero(box)
-                inside[idx] = np.abs(_winding(points[idx], t)) > 0.5
-        return np.where(inside, -upper, lower)
+# ObstacleField (the meshes' distance bound) lives in hcm.io.scene, which the sequences' scene_static.npz
+# is read with: one implementation, so the dataset's file answers as the scene it was made from.
 
 
 # --------------------------------------------------------------------------------------------- scene
@@ -347,7 +243,8 @@ class UserScene:
     Attributes:
         id: ``user/<file stem>/<first 12 hex of the file's sha256>``; family: ``"user"``.
         path, sha256: the file and its full hash; cell, margin, max_nav_slope_deg: the parameters.
-        extent: ``(xmin, ymin, xmax, ymax)`` of the NavArea and ground meshes, metres.
+        extent: ``(xmin, ymin, xmax, ymax)`` of the NavArea and ground meshes, metres (their bounding
+            rectangle; the cameras' ``SceneQuery`` extent: camera centres stay inside it).
         indoor: a ``Ceiling*`` mesh exists.
         meshes: every mesh (:class:`UserMesh`), navigable areas included.
         navigable: the labelled :class:`NavGrid`.
@@ -432,19 +329,12 @@ class UserScene:
     def terrain_height(self, xy) -> np.ndarray:
         """Height ``(N,)`` of the highest NavArea/Ground/Terrain surface under ``xy (N, 2)``, bilinear
         in the height map; outside every ground triangle, the nearest ground height."""
-        xy = _check(xy, 2, "xy")
-        ny, nx = self._H.shape
-        u = np.clip((xy[:, 0] - self._horigin[0]) / self._hcell - 0.5, 0.0, nx - 1.0)
-        v = np.clip((xy[:, 1] - self._horigin[1]) / self._hcell - 0.5, 0.0, ny - 1.0)
-        u = np.nan_to_num(u, nan=0.0)
-        v = np.nan_to_num(v, nan=0.0)
-        j = np.minimum(np.floor(u).astype(np.int64), max(nx - 2, 0))
-        i = np.minimum(np.floor(v).astype(np.int64), max(ny - 2, 0))
-        j1, i1 = np.minimum(j + 1, nx - 1), np.minimum(i + 1, ny - 1)
-        a, b = u - j, v - i
-        H = self._H
-        return ((1 - a) * (1 - b) * H[i, j] + a * (1 - b) * H[i, j1] + (1 - a) * b * H[i1, j]
-                + a * b * H[i1, j1])
+        return grid_height(self._horigin, self._hcell, self._H, _check(xy, 2, "xy"))
+
+    def height_map(self) -> tuple[tuple[float, float], float, np.ndarray]:
+        """``(origin, cell, heights (ny, nx))`` of the height map :meth:`terrain_height` reads (cell
+        centres at ``origin + (j + 0.5, i + 0.5) cell``): what ``scene_static.npz`` stores."""
+        return (float(self._horigin[0]), float(self._horigin[1])), float(self._hcell), self._H
 
     def obstacle_distance(self, points) -> np.ndarray:
         """Lower bound ``(N,)`` of the signed distance from ``points (N, 3)`` to the obstacle surfaces

@@ -1,7 +1,7 @@
-"""The one body-model interface (DESIGN §4), shared by the generator, the evaluator and the optimiser.
+"""The one body-model interface (docs/body.md), shared by the generator, the evaluator and the optimiser.
 
 A body model maps a *shape* vector and an SMPL-24 pose to HCM-24 joints, COCO-17 keypoints and mesh
-vertices. Poses follow the motion interchange (SMPL semantics, DESIGN §4): ``global_orient (T, 3)``
+vertices. Poses follow the motion interchange (SMPL semantics, docs/conventions.md): ``global_orient (T, 3)``
 root rotation, ``body_pose (T, 23, 3)`` local rotations of joints 1..23 in world-aligned rest frames,
 axis-angle, and ``transl (T, 3)``, with the pelvis landing at ``rest_joints[0] + transl``. The zero
 pose is a T-pose standing upright (+Z up), facing -Y, its left side towards +X.
@@ -11,6 +11,12 @@ and torch (``rest_joints_torch``, ``joints_torch``, ``forward_torch``), differen
 for the optimiser. ``joints``/``joints_torch`` are the fast path: a 24-joint forward kinematics of
 the rest skeleton, which equals the joints of the full mesh forward pass.
 
+A body model is a ``torch.nn.Module``: its constants are buffers, so ``to_copy(device, dtype)`` (or
+``get_body_model(name, device=..., dtype=...)``) gives a model that computes on that device in that
+dtype (float64 on the CPU by default). The numpy API validates its input; the torch API validates
+too unless called with ``validate=False`` (an optimiser's inner loop: no numpy round trip, no host
+synchronisation).
+
 Batching: the shape ``(..., S)`` broadcasts against the pose batch after a frame axis is added, so
 ``(S,)`` with poses ``(T, ...)`` is one person over T frames, and ``(P, S)`` with poses ``(P, T, ...)``
 is P people.
@@ -18,7 +24,8 @@ is P people.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+import copy
+from abc import ABCMeta, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,13 +118,120 @@ def check_pose(
     return tuple(out)
 
 
-class BodyModel(ABC):
-    """A body model: shape ``(..., S)`` + SMPL-24 pose → HCM-24 joints, COCO-17, vertices."""
+#: The floating dtypes a body model computes in.
+DTYPES: tuple[torch.dtype, ...] = (torch.float64, torch.float32)
+
+
+def as_dtype(dtype) -> torch.dtype:
+    """``torch.float64``/``torch.float32`` (or their names ``"float64"``, ``"float32"``) as a torch dtype."""
+    if isinstance(dtype, str):
+        dtype = {"float64": torch.float64, "float32": torch.float32}.get(dtype.removeprefix("torch."), dtype)
+    if dtype not in DTYPES:
+        raise HCMInputError(f"dtype: expected torch.float64 or torch.float32, got {dtype!r}")
+    return dtype
+
+
+class BodyModel(torch.nn.Module, metaclass=ABCMeta):
+    """A body model: shape ``(..., S)`` + SMPL-24 pose → HCM-24 joints, COCO-17, vertices.
+
+    A ``torch.nn.Module`` whose constants are buffers: ``dtype`` and ``device`` say where it
+    computes. :func:`hcm.body.get_body_model` caches shared instances, which refuse to be moved in
+    place (``.to()``, ``.float()``, ``.cuda()``…); take a private copy with :meth:`to_copy`.
+
+    Calling the module (``body(...)``) is :meth:`forward`, the numpy full forward pass.
+    """
 
     #: Backend name, as passed to :func:`hcm.body.get_body_model`.
     name: str
     #: Length S of the shape vector (6 Anny phenotype values, or the number of SMPL betas).
     shape_dim: int
+
+    def __init__(self) -> None:
+        super().__init__()
+        # Where the model computes: follows .to() like every other buffer.
+        self.register_buffer("_anchor", torch.zeros((), dtype=torch.float64), persistent=False)
+        #: Set by get_body_model on its cached instances (which must not move in place).
+        self._shared_key = None
+
+    # ---- device and dtype ---------------------------------------------------------------------
+    @property
+    def dtype(self) -> torch.dtype:
+        """The floating dtype the model computes in (float64 unless moved)."""
+        return self._anchor.dtype
+
+    @property
+    def device(self) -> torch.device:
+        """The device of the model's constants (the CPU unless moved)."""
+        return self._anchor.device
+
+    def to_copy(self, device: torch.device | str | None = None, dtype: torch.dtype | str | None = None) -> "BodyModel":
+        """A private deep copy of this model on ``device`` in ``dtype`` (default: this model's);
+        this model, maybe a cached shared instance, is left as it is."""
+        dtype = self.dtype if dtype is None else as_dtype(dtype)
+        device = self.device if device is None else torch.device(device)
+        new = copy.deepcopy(self)
+        try:
+            return new.to(device=device, dtype=dtype)
+        except (RuntimeError, AssertionError) as e:  # e.g. torch built without CUDA
+            raise HCMInputError(f"device: cannot move the body model to {device}: {e}") from e
+
+    def _apply(self, fn, *args, **kwargs):
+        # Every in-place move (.to, .float, .cuda, .half, .type, ...) goes through _apply.
+        if self._shared_key is not None:
+            raise HCMInputError(
+                f"body model: {self._shared_key} is a cached instance shared with other code (the "
+                "generator, the evaluator) and is not moved in place; use "
+                "get_body_model(name, device=..., dtype=...) or body.to_copy(device, dtype) instead"
+            )
+        return super()._apply(fn, *args, **kwargs)
+
+    def __getstate__(self):
+        state = super().__getstate__()
+        state["_shared_key"] = None  # a copy (copy.deepcopy, pickle) is private
+        return state
+
+    def _floating(self, x) -> tuple[torch.dtype, torch.device]:
+        """The dtype and device a torch call computes in: those of ``x`` when it is a floating
+        tensor, the model's otherwise."""
+        if isinstance(x, torch.Tensor) and x.is_floating_point():
+            return x.dtype, x.device
+        if isinstance(x, torch.Tensor):
+            return self.dtype, x.device
+        return self.dtype, self.device
+
+    def _tensor(self, x, dtype: torch.dtype | None = None, device: torch.device | None = None) -> torch.Tensor:
+        """``x`` as a tensor in ``dtype`` on ``device`` (default: the model's); a tensor already
+        there is returned as it is (with its graph), anything else is copied."""
+        dtype = self.dtype if dtype is None else dtype
+        device = self.device if device is None else device
+        if isinstance(x, torch.Tensor):
+            return x.to(dtype=dtype, device=device)
+        return torch.tensor(np.asarray(x, dtype=np.float64), dtype=dtype, device=device)
+
+    def _shape_tensor(self, phenotype, validate: bool) -> torch.Tensor:
+        """The shape ``(..., S)`` as a tensor in the model's dtype on its device, validated first
+        (a numpy round trip) when ``validate``."""
+        if validate:
+            checked = self.check_shape(phenotype)
+            if not isinstance(phenotype, torch.Tensor):
+                phenotype = checked
+        return self._tensor(phenotype)
+
+    def _pose_tensors(self, global_orient, body_pose, transl, rotation: str, validate: bool, *,
+                      dtype: torch.dtype | None = None, device: torch.device | None = None) -> tuple:
+        """The pose as tensors, checked first when ``validate``, in ``dtype`` on ``device`` (by
+        default those of ``global_orient`` when it is a floating tensor, the model's otherwise)."""
+        if dtype is None or device is None:
+            d, dev = self._floating(global_orient)
+            dtype, device = dtype or d, device or dev
+        xs = []
+        for name, x in (("global_orient", global_orient), ("body_pose", body_pose), ("transl", transl)):
+            if not isinstance(x, torch.Tensor):
+                x = torch.tensor(_as_array(x, name), dtype=dtype, device=device)
+            xs.append(x)
+        if validate:
+            check_pose(*xs, rotation=rotation, lib="torch")
+        return tuple(x.to(dtype=dtype, device=device) for x in xs)
 
     # ---- to implement -------------------------------------------------------------------------
     @abstractmethod
@@ -125,16 +239,17 @@ class BodyModel(ABC):
         """Validate a shape array ``(..., S)``; return it as float64 or raise HCMInputError."""
 
     @abstractmethod
-    def rest_joints_torch(self, phenotype: torch.Tensor) -> torch.Tensor:
-        """Differentiable HCM-24 rest skeleton (T-pose) ``(..., 24, 3)`` of shapes ``(..., S)``."""
+    def rest_joints_torch(self, phenotype: torch.Tensor, *, validate: bool = True) -> torch.Tensor:
+        """Differentiable HCM-24 rest skeleton (T-pose) ``(..., 24, 3)`` of shapes ``(..., S)``, in
+        the model's dtype on its device."""
 
     @abstractmethod
     def forward_torch(
         self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle",
-        vertices: bool = True,
+        vertices: bool = True, validate: bool = True,
     ) -> dict[str, torch.Tensor]:
         """Full forward pass (the mesh): ``joints (..., T, 24, 3)``, ``coco17 (..., T, 17, 3)`` and,
-        when asked, ``vertices (..., T, V, 3)``; differentiable."""
+        when asked, ``vertices (..., T, V, 3)``; differentiable, in the model's dtype on its device."""
 
     #: Set by each backend: ``(F, 3)`` int64 triangles and ``(V,)`` int64 part labels.
     _faces: np.ndarray
@@ -155,46 +270,46 @@ class BodyModel(ABC):
     def num_vertices(self) -> int:
         return int(self.vertex_labels.shape[0])
 
+    @staticmethod
+    def _numpy(x: torch.Tensor) -> np.ndarray:
+        return x.detach().cpu().numpy()
+
     def rest_joints(self, phenotype) -> np.ndarray:
         """HCM-24 rest skeleton (T-pose) ``(..., 24, 3)`` of shapes ``(..., S)``, numpy."""
         p = self.check_shape(phenotype)
         with torch.no_grad():
-            return self.rest_joints_torch(torch.tensor(p)).cpu().numpy()
+            return self._numpy(self.rest_joints_torch(self._tensor(p), validate=False))
 
     def joints_torch(
         self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle",
-        rest_joints: torch.Tensor | None = None,
+        rest_joints: torch.Tensor | None = None, validate: bool = True,
     ) -> torch.Tensor:
         """Fast path: HCM-24 world joints ``(..., T, 24, 3)`` by 24-joint forward kinematics.
 
         Differentiable in the pose and (through the rest skeleton) in the shape. Pass
         ``rest_joints (..., 24, 3)`` (from :meth:`rest_joints_torch`) to skip recomputing the
-        skeleton when the shape is fixed; ``phenotype`` is then ignored. Computes in the dtype of
-        ``global_orient`` when it is a floating tensor, float64 otherwise.
+        skeleton when the shape is fixed; ``phenotype`` is then ignored. Computes in the dtype and
+        on the device of ``global_orient`` when it is a floating tensor, in the model's otherwise.
+        ``validate=False`` skips the checks of the shape and the pose (no numpy round trip, no host
+        synchronisation): for an optimiser's inner loop, on inputs it has checked once.
         """
-        go, bp, tr = check_pose(global_orient, body_pose, transl, rotation=rotation, lib="torch")
-        dtype = go.dtype if go.is_floating_point() else torch.float64
-        go, bp, tr = go.to(dtype), bp.to(dtype), tr.to(dtype)
+        go, bp, tr = self._pose_tensors(global_orient, body_pose, transl, rotation, validate)
         if rest_joints is None:
-            p = phenotype
-            if not isinstance(p, torch.Tensor):
-                p = torch.as_tensor(self.check_shape(p))
-            else:
-                self.check_shape(p.detach().cpu().numpy())
-            rest_joints = self.rest_joints_torch(p)
-        rest = rest_joints.to(dtype=dtype, device=go.device)[..., None, :, :]  # frame axis
+            rest_joints = self.rest_joints_torch(self._shape_tensor(phenotype, validate), validate=False)
+        rest = rest_joints.to(dtype=go.dtype, device=go.device)[..., None, :, :]  # frame axis
         joints, _ = tg.forward_kinematics(rest, go, bp, tr, axis_angle=rotation == "axis_angle")
         return joints
 
     def joints(self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle") -> np.ndarray:
-        """HCM-24 world joints ``(..., T, 24, 3)``, numpy (the fast path)."""
+        """HCM-24 world joints ``(..., T, 24, 3)``, numpy (the fast path), in the model's dtype."""
         p = self.check_shape(phenotype)
         go, bp, tr = check_pose(global_orient, body_pose, transl, rotation=rotation)
         with torch.no_grad():
-            # torch.tensor copies: the caller's arrays may be read-only views.
-            return self.joints_torch(
-                torch.tensor(p), torch.tensor(go), torch.tensor(bp), torch.tensor(tr), rotation=rotation
-            ).numpy()
+            # _tensor copies: the caller's arrays may be read-only views.
+            return self._numpy(self.joints_torch(
+                self._tensor(p), self._tensor(go), self._tensor(bp), self._tensor(tr), rotation=rotation,
+                validate=False,
+            ))
 
     def forward(
         self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle",
@@ -206,13 +321,14 @@ class BodyModel(ABC):
         """
         p = self.check_shape(phenotype)
         go, bp, tr = check_pose(global_orient, body_pose, transl, rotation=rotation)
+        t = self._tensor
         if p.ndim != 1 or go.ndim != (2 if rotation == "axis_angle" else 3):
             # Several people: fall back to one call (no chunking over the person axis).
             with torch.no_grad():
-                out = self.forward_torch(torch.tensor(p), torch.tensor(go), torch.tensor(bp),
-                                         torch.tensor(tr), rotation=rotation, vertices=vertices)
-            return BodyOutput(out["joints"].numpy(), out["coco17"].numpy(),
-                              out["vertices"].numpy() if vertices else None)
+                out = self.forward_torch(t(p), t(go), t(bp), t(tr), rotation=rotation, vertices=vertices,
+                                         validate=False)
+            return BodyOutput(self._numpy(out["joints"]), self._numpy(out["coco17"]),
+                              self._numpy(out["vertices"]) if vertices else None)
         T = int(np.broadcast_shapes(go.shape[:1], bp.shape[:1], tr.shape[:1])[0])
         go = np.broadcast_to(go, (T,) + go.shape[1:])
         bp = np.broadcast_to(bp, (T,) + bp.shape[1:])
@@ -221,11 +337,11 @@ class BodyModel(ABC):
         with torch.no_grad():
             for s in range(0, T, chunk):
                 sl = slice(s, s + chunk)
-                out = self.forward_torch(torch.tensor(p), torch.tensor(go[sl]), torch.tensor(bp[sl]),
-                                         torch.tensor(tr[sl]), rotation=rotation, vertices=vertices)
+                out = self.forward_torch(t(p), t(go[sl]), t(bp[sl]), t(tr[sl]), rotation=rotation,
+                                         vertices=vertices, validate=False)
                 for k in parts:
                     if k in out:
-                        parts[k].append(out[k].numpy())
+                        parts[k].append(self._numpy(out[k]))
         return BodyOutput(
             np.concatenate(parts["joints"]), np.concatenate(parts["coco17"]),
             np.concatenate(parts["vertices"]) if vertices else None,
@@ -239,9 +355,10 @@ class BodyModel(ABC):
         flat = p.reshape(-1, p.shape[-1])
         out = []
         with torch.no_grad():
+            z = torch.zeros(1, 3, dtype=self.dtype, device=self.device)
+            zb = torch.zeros(1, 23, 3, dtype=self.dtype, device=self.device)
             for row in flat:
-                z = torch.zeros(1, 3, dtype=torch.float64)
-                v = self.forward_torch(torch.tensor(row), z, torch.zeros(1, 23, 3, dtype=torch.float64), z)["vertices"]
+                v = self.forward_torch(self._tensor(row), z, zb, z, validate=False)["vertices"]
                 out.append(float(v[..., 2].min()))
         return np.asarray(out).reshape(p.shape[:-1])
 
@@ -250,15 +367,16 @@ class BodyModel(ABC):
         return self.forward(phenotype, global_orient, body_pose, transl, rotation=rotation).vertices
 
     def coco17_torch(self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle",
-                     **kwargs) -> torch.Tensor:
+                     validate: bool = True, **kwargs) -> torch.Tensor:
         """COCO-17 keypoints ``(..., T, 17, 3)``, differentiable. Backends may override this with a
         path that skips the mesh (Anny does, exactly); this default runs the full forward pass."""
-        return self.forward_torch(phenotype, global_orient, body_pose, transl, rotation=rotation, vertices=False)["coco17"]
+        return self.forward_torch(phenotype, global_orient, body_pose, transl, rotation=rotation, vertices=False,
+                                  validate=validate)["coco17"]
 
     def coco17(self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle") -> np.ndarray:
         """COCO-17 keypoints ``(..., T, 17, 3)``, numpy (equal to the mesh regression)."""
         p = self.check_shape(phenotype)
         go, bp, tr = check_pose(global_orient, body_pose, transl, rotation=rotation)
+        t = self._tensor
         with torch.no_grad():
-            return self.coco17_torch(torch.tensor(p), torch.tensor(go), torch.tensor(bp), torch.tensor(tr),
-                                     rotation=rotation).numpy()
+            return self._numpy(self.coco17_torch(t(p), t(go), t(bp), t(tr), rotation=rotation, validate=False))

@@ -9,14 +9,21 @@ import argparse
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 import numpy as np  # noqa: E402
-from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.collections import PolyCollection
 
 from hcm.body import MID_PHENOTYPE, PART_NAMES, get_body_model  # noqa: E402
 from hcm.conventions import HCM24_JOINT_NAMES, HCM24_PARENTS  # noqa: E402
+
+
+def _figure(**kwargs) -> Figure:
+    """A figure on an Agg canvas of its own: no pyplot, no global backend switch."""
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _draw_mesh(ax, verts: np.ndarray, faces: np.ndarray, axes: tuple[int, int], depth_axis: int, depth_sign: float,
@@ -42,7 +49,8 @@ def joints_figure(path: Path, phenotype: np.ndarray = MID_PHENOTYPE) -> None:
     body = get_body_model("anny")
     out = body.forward(phenotype, np.zeros((1, 3)), np.zeros((1, 23, 3)), np.zeros((1, 3)))
     v, j, f = out.vertices[0], out.joints[0], body.faces
-    fig, axs = plt.subplots(1, 2, figsize=(14, 8), gridspec_kw={"width_ratios": [2.2, 1]})
+    fig = _figure(figsize=(14, 8))
+    axs = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2.2, 1]})
     # Front view: looking along +Y at the body's front; side view: looking along -X at its left.
     views = [("front (camera at -Y, the body's left on the right)", (0, 2), 1, -1.0),
              ("left side (camera at +X, facing left)", (1, 2), 0, 1.0)]
@@ -68,7 +76,6 @@ def joints_figure(path: Path, phenotype: np.ndarray = MID_PHENOTYPE) -> None:
     fig.suptitle("HCM-24 joints on the Anny body (MID_PHENOTYPE, zero pose = T-pose, facing -Y)")
     fig.tight_layout(rect=(0.07, 0, 1, 0.97))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def parts_figure(path: Path, phenotype: np.ndarray = MID_PHENOTYPE) -> None:
@@ -76,21 +83,21 @@ def parts_figure(path: Path, phenotype: np.ndarray = MID_PHENOTYPE) -> None:
     body = get_body_model("anny")
     out = body.forward(phenotype, np.zeros((1, 3)), np.zeros((1, 23, 3)), np.zeros((1, 3)))
     v, f, labels = out.vertices[0], body.faces, body.vertex_labels
-    cmap = plt.get_cmap("tab20", len(PART_NAMES))
+    cmap = matplotlib.colormaps["tab20"].resampled(len(PART_NAMES))
     face_label = labels[f[:, 0]]
     colors = cmap(face_label)
-    fig, axs = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [2.2, 1]})
+    fig = _figure(figsize=(13, 6.5))
+    axs = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2.2, 1]})
     for ax, (axes, depth_axis, sign) in zip(axs, [((0, 2), 1, -1.0), ((1, 2), 0, 1.0)]):
         _draw_mesh(ax, v, f, axes, depth_axis, sign, face_colors=colors)
         ax.set_aspect("equal")
         ax.autoscale_view()
         ax.axis("off")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(PART_NAMES))]
+    handles = [Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(PART_NAMES))]
     fig.legend(handles, PART_NAMES, loc="lower center", ncol=len(PART_NAMES), fontsize=8)
     fig.suptitle("Vertex body-part labels (dominant skinning bone), for clothing materials")
     fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def main() -> None:

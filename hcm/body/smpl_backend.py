@@ -4,7 +4,7 @@ Never required and never downloaded: ``get_body_model("smpl", model_path=...)`` 
 installed (``pip install smplx``) and an SMPL model file (``SMPL_NEUTRAL.pkl``/``.npz`` or a folder
 holding ``smpl/SMPL_{GENDER}.pkl``). The shape vector is SMPL's ``betas`` (10 values).
 
-SMPL is y-up and faces +z; HCM is +Z up (DESIGN §3). Everything is turned by ``C = Rx(+90°)``
+SMPL is y-up and faces +z; HCM is +Z up (docs/conventions.md). Everything is turned by ``C = Rx(+90°)``
 (y → z, z → -y), as AMASS does, so the zero pose faces -Y with its left towards +X, like Anny's:
 a world rotation ``G`` in HCM is ``C^T G C`` for SMPL, an axis-angle vector ``a`` is ``C^T a``
 and a translation ``t`` is ``C^T t``.
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hcm.body.base import PART_NAMES, BodyModel, check_pose
+from hcm.body.base import PART_NAMES, BodyModel
 from hcm.conventions import NUM_JOINTS
 from hcm.errors import HCMInputError
 
@@ -61,12 +61,13 @@ class SMPLBody(BodyModel):
             raise HCMInputError(
                 "body model 'smpl': the optional 'smplx' package is not installed (pip install smplx)"
             ) from e
+        super().__init__()
         try:
             self.model = smplx.create(str(path), model_type="smpl", gender=gender, num_betas=num_betas).to(torch.float64)
         except Exception as e:  # smplx raises assorted errors for a bad file
             raise HCMInputError(f"body model 'smpl': could not load SMPL from {path}: {e}") from e
         self.shape_dim = num_betas
-        self._C = torch.as_tensor(C_SMPL_TO_HCM)
+        self.register_buffer("_C", torch.as_tensor(C_SMPL_TO_HCM), persistent=False)  # float64, moves with .to()
         self._faces = np.asarray(self.model.faces, dtype=np.int64)
         weights = self.model.lbs_weights.detach().cpu().numpy()
         part = np.array([PART_NAMES.index(_SMPL_JOINT_PART[j]) for j in range(NUM_JOINTS)])
@@ -82,8 +83,8 @@ class SMPLBody(BodyModel):
             raise HCMInputError(f"betas: expected finite values, got NaN or inf in an array of shape {b.shape}")
         return b
 
-    def rest_joints_torch(self, phenotype: torch.Tensor) -> torch.Tensor:
-        betas = torch.as_tensor(phenotype, dtype=torch.float64)
+    def rest_joints_torch(self, phenotype: torch.Tensor, *, validate: bool = True) -> torch.Tensor:
+        betas = self._shape_tensor(phenotype, validate)
         m = self.model
         v = m.v_template + torch.einsum("...l,vcl->...vc", betas, m.shapedirs[..., : self.shape_dim])
         J = torch.einsum("jv,...vc->...jc", m.J_regressor, v)
@@ -91,13 +92,13 @@ class SMPLBody(BodyModel):
 
     def forward_torch(
         self, phenotype, global_orient, body_pose, transl, *, rotation: str = "axis_angle",
-        vertices: bool = True,
+        vertices: bool = True, validate: bool = True,
     ) -> dict[str, torch.Tensor]:
-        go, bp, tr = check_pose(global_orient, body_pose, transl, rotation=rotation, lib="torch")
-        betas = torch.as_tensor(self.check_shape(phenotype)) if not isinstance(phenotype, torch.Tensor) else phenotype
-        go, bp, tr, betas = (x.to(torch.float64) for x in (go, bp, tr, betas))
         if rotation == "matrix":
             raise HCMInputError("body model 'smpl': forward_torch takes axis-angle rotations")
+        go, bp, tr = self._pose_tensors(global_orient, body_pose, transl, rotation, validate,
+                                        dtype=self.dtype, device=self.device)
+        betas = self._shape_tensor(phenotype, validate)
         batch = torch.broadcast_shapes(go.shape[:-1], bp.shape[:-2], tr.shape[:-1], betas.shape[:-1] + (1,))
         Ct = self._C.T  # HCM → SMPL for row vectors: x_smpl = x_hcm @ C
         go_s = (go.expand(batch + (3,)).reshape(-1, 3)) @ self._C

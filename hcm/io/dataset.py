@@ -1,4 +1,4 @@
-"""The dataset format written by ``hcm-generate`` (DESIGN §5): readers, writers, validation.
+"""The dataset format written by ``hcm-generate`` (docs/formats.md): readers, writers, validation.
 
     DATASET/index.json
     DATASET/seq_XXXXX/{meta.json, camera.npz, people.npz, camera_tum.txt, ...}
@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from hcm.camera import CameraTrajectory
 from hcm.conventions import NUM_BODY_JOINTS, NUM_COCO_KEYPOINTS, NUM_JOINTS
-from hcm.errors import FormatError
-from hcm.geometry import camera_centers
+from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_json, write_npz
 from hcm.io.tum import write_tum
 from hcm.io.validate import (
@@ -67,22 +67,10 @@ META_REQUIRED: dict[str, type | tuple[type, ...]] = {
 }
 
 
-@dataclass
-class CameraTrack:
-    """Per-frame camera: ``K (T, 3, 3)``, world-to-camera ``R_cw (T, 3, 3)``, ``t_cw (T, 3)``."""
-
-    K: np.ndarray
-    R_cw: np.ndarray
-    t_cw: np.ndarray
-
-    @property
-    def n_frames(self) -> int:
-        return int(self.R_cw.shape[0])
-
-    @property
-    def centers(self) -> np.ndarray:
-        """Camera centres in the world ``(T, 3)``."""
-        return camera_centers(self.R_cw, self.t_cw)
+#: The dataset's per-frame camera: a :class:`hcm.camera.CameraTrajectory` with ``K (T, 3, 3)``,
+#: world-to-camera ``R_cw (T, 3, 3)``, ``t_cw (T, 3)`` (``SequenceGT`` requires ``K``). The name stays
+#: for the code that builds and reads dataset cameras.
+CameraTrack = CameraTrajectory
 
 
 @dataclass
@@ -119,6 +107,12 @@ class SequenceGT:
     meta: dict[str, Any]
     camera: CameraTrack
     people: list[PersonGT] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.camera, CameraTrajectory) or self.camera.K is None:
+            raise HCMInputError(f"{self.name}: a dataset sequence's camera must be a CameraTrajectory with "
+                                f"per-frame intrinsics K, got {type(self.camera).__name__}"
+                                + (" without K" if isinstance(self.camera, CameraTrajectory) else ""))
 
     @property
     def n_frames(self) -> int:
@@ -161,7 +155,7 @@ def read_camera(path: str | Path, n_frames: int | None = None) -> CameraTrack:
     t = check_array(path, "t_cw", require(data, "t_cw", path), ("T", 3), kind="f", dims=dims)
     check_intrinsics(path, "K", K)
     check_rotations(path, "R_cw", R)
-    return CameraTrack(K=K, R_cw=R, t_cw=t)
+    return CameraTrajectory(K=K, R_cw=R, t_cw=t)
 
 
 def read_people(path: str | Path, n_people: int, n_frames: int, *,

@@ -1,4 +1,4 @@
-"""Per-frame image files of a sequence (DESIGN §5): planar depth as OpenEXR, instance masks as uint16 PNG.
+"""Per-frame image files of a sequence (docs/formats.md): planar depth as OpenEXR, instance masks as uint16 PNG.
 
     depth/000000.exr   single-part OpenEXR, one float32 channel ``Z``: planar camera depth in metres,
                        ``inf`` where no surface was hit; ZIP-compressed (lossless)

@@ -1,4 +1,4 @@
-"""The predictions format (DESIGN §6): what a method returns, one ``PRED/seq_XXXXX.npz`` a sequence.
+"""The predictions format (docs/formats.md): what a method returns, one ``PRED/seq_XXXXX.npz`` a sequence.
 
     R_cw (T,3,3), t_cw (T,3)      optional: the estimated metric camera trajectory
     track_ids (K,)                ints
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hcm.camera import CameraTrajectory
 from hcm.conventions import NUM_JOINTS
 from hcm.errors import FormatError
 from hcm.io.atomic import write_npz
@@ -42,6 +43,23 @@ class SequencePrediction:
     @property
     def has_camera(self) -> bool:
         return self.R_cw is not None
+
+    @property
+    def camera(self) -> CameraTrajectory | None:
+        """The predicted camera trajectory (no intrinsics) from ``R_cw``, ``t_cw``; ``None`` without one.
+        Setting it (a trajectory, or ``None``) sets ``R_cw`` and ``t_cw``."""
+        if self.R_cw is None:
+            return None
+        return CameraTrajectory.from_world_to_camera(self.R_cw, self.t_cw)
+
+    @camera.setter
+    def camera(self, trajectory: CameraTrajectory | None) -> None:
+        if trajectory is None:
+            self.R_cw = self.t_cw = None
+        elif not isinstance(trajectory, CameraTrajectory):
+            raise TypeError(f"SequencePrediction.camera: expected a CameraTrajectory or None, got {type(trajectory).__name__}")
+        else:
+            self.R_cw, self.t_cw = trajectory.R_cw, trajectory.t_cw
 
 
 def write_prediction(path: str | Path, pred: SequencePrediction) -> None:
@@ -102,7 +120,8 @@ def read_prediction(path: str | Path, *, n_frames: int | None = None, n_people: 
         pred.tracks.append(PredictedTrack(int(k), frames, bbox, joints, gt_person))
     unknown = sorted(set(data) - known)
     if unknown:
-        raise FormatError(path, unknown[0], "only the keys of the predictions format (DESIGN §6)", "an unknown key")
+        raise FormatError(path, unknown[0], "only the keys of the predictions format (docs/formats.md)",
+                          "an unknown key")
     claimed = [t.gt_person for t in pred.tracks if t.gt_person is not None]
     if len(set(claimed)) != len(claimed):
         raise FormatError(path, "t*_gt_person", "each ground-truth person claimed by at most one track",

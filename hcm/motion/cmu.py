@@ -14,7 +14,7 @@ Acclaim semantics (as VICON BodyBuilder writes them for the CMU database):
 - The root's ``order`` line says in which order its AMC values come and in which order its
   rotations are applied (about fixed axes).
 
-CMU is y-up and faces +z; the conversion to +Z up happens in :func:`amc_to_source` (DESIGN §3).
+CMU is y-up and faces +z; the conversion to +Z up happens in :func:`amc_to_source` (docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -1,0 +1,193 @@
+"""PACE's variables and the forward pass from them to world joints, cameras and the energy terms.
+
+Variables (groups of :data:`~baselines.pace.config.VARIABLE_GROUPS`):
+
+* ``camera_transform``: ``log_s`` (SLAM-to-metric scale), ``h0`` (first camera's height), ``r0`` (an
+  axis-angle correction of the initial ``R0``);
+* ``start``: each track's first pelvis position on the ground plane (xy);
+* ``shape``: each track's phenotype β;
+* ``root``: each window's ``z_Φ`` and heading (yaw); ``local``: each window's ``z_θ``;
+* ``camera``: per-frame corrections ``dr_t`` (axis-angle) and ``dT_t`` (metres).
+
+Camera-to-world of frame t: ``R_t = Exp(r0) R0 Exp(dr_t) R^slam_t`` and
+``T_t = Exp(r0) R0 (s T^slam_t + dT_t) + h0 e_z``; SLAM points land at ``Exp(r0) R0 s X^slam + h0 e_z``.
+
+Human motion of window w: the decoder gives the canonical root and local rotations from ``(z_Φ, z_θ)``;
+the root is turned by the window's yaw into the world; the translation network gives the root velocity
+and height, stitched over windows, scaled by the person's leg length over the training skeleton's, and
+integrated from the track's start (one trajectory per track, so windows agree on it); forward kinematics
+of the person's own rest skeleton (from β) then gives the window's joints, and the windows are stitched.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from baselines.pace import losses
+from baselines.pace.config import PaceConfig, Stage
+from baselines.pace.problem import CONTACT_JOINTS, PaceProblem, leg_length
+from baselines.prior.api import MotionPrior
+from baselines.prior.data import rot_z
+from baselines.prior.windows import cut, stitch
+from hcm.torch_geometry import axis_angle_to_matrix, forward_kinematics
+
+#: The parameter names of each variable group.
+GROUP_PARAMS: dict[str, tuple[str, ...]] = {
+    "camera_transform": ("log_s", "h0", "r0"),
+    "start": ("start",),
+    "shape": ("beta",),
+    "root": ("z_root", "yaw"),
+    "local": ("z_local",),
+    "camera": ("dr", "dT"),
+}
+
+
+class PaceVariables(nn.Module):
+    """The optimised quantities, initialised from a :class:`PaceProblem`."""
+
+    def __init__(self, problem: PaceProblem):
+        super().__init__()
+        p = problem
+        dt, dev = p.K.dtype, p.K.device
+        z = lambda *s: nn.Parameter(torch.zeros(*s, dtype=dt, device=dev))  # noqa: E731
+        self.log_s = nn.Parameter(torch.tensor([p.log_s0], dtype=dt, device=dev))
+        self.h0 = nn.Parameter(torch.tensor([p.h0_init], dtype=dt, device=dev))
+        self.r0 = z(3)
+        self.start = nn.Parameter(p.start0.clone())
+        self.beta = nn.Parameter(p.beta0.clone())
+        self.z_root = nn.Parameter(p.z_root0.clone())
+        self.yaw = nn.Parameter(p.yaw0.clone())
+        self.z_local = nn.Parameter(p.z_local0.clone())
+        self.dr = z(p.n_frames, 3)
+        self.dT = z(p.n_frames, 3)
+
+    def free(self, stage: Stage) -> list[nn.Parameter]:
+        """Set ``requires_grad`` to the stage's variables only; return them."""
+        names = {n for g in stage.variables for n in GROUP_PARAMS[g]}
+        out = []
+        for name, param in self.named_parameters():
+            param.requires_grad_(name in names)
+            if name in names:
+                out.append(param)
+        return out
+
+
+class PaceModel(nn.Module):
+    """Forward pass: variables → cameras, world joints and every energy term."""
+
+    def __init__(self, problem: PaceProblem, prior: MotionPrior, body, config: PaceConfig):
+        super().__init__()
+        self.problem = problem
+        self.prior = prior
+        self.body = body
+        self.config = config
+        self.vars = PaceVariables(problem)
+        self._decoded: dict[str, Tensor] | None = None
+        p = problem
+        self._rest_prior = prior.rest_joints.to(device=p.K.device, dtype=p.K.dtype)
+        self._leg_prior = leg_length(self._rest_prior)
+        self._track_of_window = p.lay.track.to(p.K.device)
+        self._contact = list(CONTACT_JOINTS)
+
+    # ---- pieces ---------------------------------------------------------------------------------
+    def camera(self) -> tuple[Tensor, Tensor]:
+        """Camera-to-world ``R_wc (T, 3, 3)``, ``t_wc (T, 3)`` of the current variables."""
+        v, p = self.vars, self.problem
+        R0 = axis_angle_to_matrix(v.r0) @ p.R0_init
+        R = R0 @ axis_angle_to_matrix(v.dr) @ p.R_slam
+        t = (torch.exp(v.log_s) * p.t_slam + v.dT) @ R0.T
+        t = t + torch.stack([torch.zeros_like(v.h0), torch.zeros_like(v.h0), v.h0], -1)
+        return R, t
+
+    def points_world(self) -> Tensor:
+        v, p = self.vars, self.problem
+        R0 = axis_angle_to_matrix(v.r0) @ p.R0_init
+        pts = torch.exp(v.log_s) * p.points @ R0.T
+        return pts + torch.stack([torch.zeros_like(v.h0), torch.zeros_like(v.h0), v.h0], -1)
+
+    def decoded(self, *, cache: bool) -> dict[str, Tensor]:
+        """The decoder's windows (canonical root, local rotations, contacts), cached while neither latent
+        is optimised (stage 1)."""
+        if cache and self._decoded is not None:
+            return self._decoded
+        v = self.vars
+        dev = self.prior.device
+        zr, zl = v.z_root, v.z_local
+        out = self.prior.decode(zr.to(dev, torch.float32), zl.to(dev, torch.float32))
+        dt = self.problem.K.dtype
+        out = {k: t.to(self.problem.K.device, dt) for k, t in out.items()}
+        self._decoded = {k: t.detach() for k, t in out.items()} if cache else None
+        return out
+
+    def motion(self, *, cache_decoder: bool = False) -> dict[str, Tensor]:
+        """World motion of every window and the stitched joints of every flat frame."""
+        p, v = self.problem, self.vars
+        lay = p.lay
+        dec = self.decoded(cache=cache_decoder)
+        root = rot_z(v.yaw)[:, None] @ dec["root_orient"]                   # (N, W, 3, 3) world
+        local = dec["local_rot"]
+        dev = self.prior.device
+        tr = self.prior.translate(root.to(dev, torch.float32), local.to(dev, torch.float32))
+        vel = stitch(tr["velocity"].to(p.K.device, p.K.dtype), lay)         # (F, 3)
+        height = stitch(tr["height"].to(p.K.device, p.K.dtype), lay)        # (F,)
+        beta = v.beta.clamp(0.0, 1.0)
+        rest = self.body.rest_joints_torch(beta.to(self.body.dtype), validate=False).to(p.K.dtype)  # (K, 24, 3)
+        ratio = leg_length(rest) / self._leg_prior                          # (K,)
+        r_flat = ratio[p.flat_track]
+        step = vel[:, :2] * r_flat[:, None]
+        excl = torch.cumsum(step, 0) - step                                  # exclusive, over all spans
+        xy = excl - excl[lay.offsets][p.flat_track] + v.start[p.flat_track]
+        z = r_flat * (self._rest_prior[0, 2] + height)
+        pelvis = torch.cat([xy, z[:, None]], -1)                             # (F, 3)
+        rest_w = rest[self._track_of_window]                                 # (N, 24, 3)
+        transl = cut(pelvis, lay) - rest_w[:, None, 0]                       # (N, W, 3)
+        joints_w, _ = forward_kinematics(rest_w[:, None], root, local, transl)  # (N, W, 24, 3)
+        joints = stitch(joints_w, lay)                                        # (F, 24, 3)
+        return {"root": root, "local": local, "contacts": dec["contacts"], "joints_w": joints_w,
+                "joints": joints, "pelvis": pelvis, "rest": rest, "beta": beta}
+
+    # ---- energy ---------------------------------------------------------------------------------
+    def energy(self, terms: tuple[str, ...], *, cache_decoder: bool = False) -> tuple[Tensor, dict[str, Tensor], dict]:
+        """The weighted sum of ``terms``, each term's value (unweighted) and the forward outputs."""
+        cfg, p, v = self.config, self.problem, self.vars
+        m = self.motion(cache_decoder=cache_decoder)
+        R_wc, t_wc = self.camera()
+        vals: dict[str, Tensor] = {}
+        if "2d" in terms:
+            f = p.obs_frame
+            uv, _ = losses.project(m["joints"][p.obs_flat], R_wc[f], t_wc[f], p.K[f])
+            vals["2d"] = losses.reprojection(uv, p.keypoints, p.confidence, cfg.sigma_px)
+        if "beta" in terms:
+            vals["beta"] = losses.shape_prior(m["beta"], p.beta0)
+        if "pose" in terms:
+            vals["pose"] = losses.pose_prior(m["local"], p.local_obs, p.pose_weight)
+        if "smooth" in terms:
+            vals["smooth"] = losses.smoothness(m["joints"], p.smooth_valid)
+        if "vae" in terms:
+            vals["vae"] = (losses.vae_prior(v.z_root, p.mu_root, p.sigma_root)
+                           + losses.vae_prior(v.z_local, p.mu_local, p.sigma_local))
+        if "consist" in terms:
+            wa, fa, wb, fb = p.pairs
+            vals["consist"] = losses.consistency(m["joints_w"][wa, fa], m["joints_w"][wb, fb])
+        if "contact" in terms or "height" in terms:
+            cj = m["joints_w"][:, :, self._contact]
+            valid = p.lay.valid
+            if "contact" in terms:
+                vals["contact"] = losses.contact_velocity(cj, m["contacts"], valid)
+            if "height" in terms:
+                vals["height"] = losses.contact_height(cj, m["contacts"], valid, cfg.contact_delta)
+        if "pcl" in terms:
+            if len(p.pcl_frame):
+                f = p.pcl_frame
+                X = self.points_world()[p.pcl_point][:, None]                       # (Q, 1, 3)
+                uv, zc = losses.project(X, R_wc[f], t_wc[f], p.K[f])
+                w = (zc[:, 0] > cfg.pcl_min_depth).to(uv.dtype)[:, None]
+                vals["pcl"] = losses.reprojection(uv, p.pcl_uv[:, None], w, cfg.sigma_px)
+            else:
+                vals["pcl"] = t_wc.new_zeros(())
+        if "cam_smooth" in terms:
+            ok = torch.ones(max(p.n_frames - 2, 0), dtype=torch.bool, device=t_wc.device)
+            vals["cam_smooth"] = losses.smoothness(t_wc, ok) + losses.smoothness(v.dr, ok)
+        total = sum(cfg.weight(k) * val for k, val in vals.items())
+        return total, vals, {**m, "R_wc": R_wc, "t_wc": t_wc}

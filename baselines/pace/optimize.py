@@ -1,0 +1,106 @@
+"""Run PACE's stages (Adam) on a :class:`~baselines.pace.model.PaceModel` and snapshot each one."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from baselines.pace.config import Stage
+from baselines.pace.model import PaceModel
+from hcm.camera import CameraTrajectory
+from hcm.io.predictions import PredictedTrack, SequencePrediction
+
+#: ``progress(stage_name, step, steps, loss)`` after every step.
+Progress = Callable[[str, int, int, float], None]
+
+
+@dataclass
+class StageResult:
+    """What one stage did: its loss curve (total and per term, unweighted) and its wall time."""
+
+    name: str
+    steps: int
+    seconds: float
+    total: list[float] = field(default_factory=list)
+    terms: dict[str, list[float]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "steps": self.steps, "seconds": round(self.seconds, 3), "total": self.total,
+                "terms": self.terms}
+
+
+def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = None) -> StageResult:
+    """Optimise ``stage.variables`` on ``stage.terms`` for ``stage.steps`` Adam steps at ``stage.lr``.
+
+    The loss curve holds the value *before* each step and, last, the value after the final step, so it
+    has ``steps + 1`` points and its ends are the stage's start and end.
+    """
+    params = model.vars.free(stage)
+    cache = not ({"root", "local"} & set(stage.variables))
+    model._decoded = None
+    res = StageResult(stage.name, stage.steps, 0.0)
+    t0 = time.perf_counter()
+    opt = torch.optim.Adam(params, lr=stage.lr) if params and stage.steps else None
+
+    def record(total, vals):
+        res.total.append(float(total.detach()))
+        for k, v in vals.items():
+            res.terms.setdefault(k, []).append(float(v.detach()))
+
+    for step in range(stage.steps if opt is not None else 0):
+        opt.zero_grad(set_to_none=True)
+        total, vals, _ = model.energy(stage.terms, cache_decoder=cache)
+        record(total, vals)
+        total.backward()
+        opt.step()
+        if progress is not None:
+            progress(stage.name, step + 1, stage.steps, res.total[-1])
+    with torch.no_grad():
+        total, vals, _ = model.energy(stage.terms, cache_decoder=False)
+    record(total, vals)
+    for p in model.vars.parameters():
+        p.requires_grad_(False)
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def snapshot(model: PaceModel, obs_tracks) -> SequencePrediction:
+    """The current solution as a prediction: each track's world joints over its whole span, the boxes
+    over the span (observed ones; gaps interpolated), the metric camera as ``R_cw``, ``t_cw``."""
+    p = model.problem
+    with torch.no_grad():
+        m = model.motion()
+        R_wc, t_wc = model.camera()
+    joints = m["joints"].detach().cpu().double().numpy()
+    R_wc = R_wc.detach().cpu().double().numpy()
+    t_wc = t_wc.detach().cpu().double().numpy()
+    # Re-orthonormalise (float32 products drift by ~1e-7).
+    u, _, vt = np.linalg.svd(R_wc)
+    camera = CameraTrajectory.from_camera_to_world(u @ vt, t_wc)
+    pred = SequencePrediction(name=p.name)
+    offsets = p.lay.offsets.cpu().numpy()
+    spans = p.lay.spans.cpu().numpy()
+    by_id = {t.track_id: t for t in obs_tracks}
+    for k, tid in enumerate(p.track_ids):
+        tr = by_id[tid]
+        frames = np.arange(tr.frames[0], tr.frames[-1] + 1)
+        box = np.stack([np.interp(frames, tr.frames, tr.bbox[:, i]) for i in range(4)], axis=1)
+        pred.tracks.append(PredictedTrack(track_id=tid, frames=frames, bbox=box,
+                                          joints_world=joints[offsets[k]:offsets[k] + spans[k]].copy()))
+    pred.camera = camera
+    return pred
+
+
+def state(model: PaceModel) -> dict[str, torch.Tensor]:
+    """A copy of the variables (to branch the ablation variants from)."""
+    return copy.deepcopy({k: v.detach().clone() for k, v in model.vars.state_dict().items()})
+
+
+def restore(model: PaceModel, saved: dict[str, torch.Tensor]) -> None:
+    with torch.no_grad():
+        model.vars.load_state_dict(saved)

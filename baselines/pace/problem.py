@@ -1,0 +1,339 @@
+"""PACE's problem: the observations as tensors, and the initialisation of paper §3.1.
+
+Only the observations are read (tracks, SLAM, the given intrinsics); never the dataset.
+
+Frames and windows: each track covers the span from its first to its last observed frame; the spans of
+all tracks lie end to end on one *flat* frame axis, cut into the prior's 128-frame windows with 16 frames
+of overlap (:mod:`baselines.prior.windows`). Frames of a span without an observation are gaps: no data
+term sees them, the prior fills them.
+
+Initialisation (the paper's §3.1, and the choices it leaves open, in docs/pace.md):
+
+* ``R0``: the rotation that takes the mean body up-axis of every detection (the SLAM rotation times the
+  detector's camera-frame root, applied to +Z) to +Z, the least rotation that does so (the world's yaw
+  is free);
+* world root orientation ``Φ_t = R0 R_t Φ^c_t``; local pose from the detector; gaps take the nearest
+  observed frame's values; per window, the heading of its first frame is removed (the prior's canonical
+  frame) and kept as the window's yaw, and the windows are encoded into ``z_Φ``, ``z_θ`` (``encode``);
+* shape ``β``: the median of the per-frame phenotypes;
+* root trajectory: the translation network on the *decoded* motion (rotated into the world by the yaw),
+  its steps and height scaled by the person's leg length over the training skeleton's;
+* ``s``, ``h0`` and each track's start: one linear least-squares fit that makes the camera-frame pelvis,
+  carried into the world by the camera, land on that trajectory (horizontal and vertical), so the people
+  stand on z = 0. A camera that does not move leaves ``s`` free: a weak pull to 1 then decides it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from baselines.prior.api import MotionPrior
+from baselines.prior.data import CONTACT_JOINTS, heading_yaw, rest_axes, rot_z
+from baselines.prior.windows import WindowLayout, layout, overlap_pairs
+from hcm.errors import HCMInputError
+from hcm.geometry import axis_angle_to_matrix
+from hcm.io.observations import SequenceObservations
+
+#: HCM-24 ankles (the leg length is pelvis height over the ankles).
+_ANKLES = (7, 8)
+
+
+@dataclass
+class PaceProblem:
+    """Everything PACE optimises against, as tensors on one device (float ``dtype``).
+
+    Shapes: T frames, K tracks, F flat frames (all spans), N windows of W = 128 frames, M observed track
+    frames, Q point observations kept for E_PCL.
+    """
+
+    name: str
+    n_frames: int
+    image_size: tuple[int, int]
+    track_ids: list[int]
+    span_start: list[int]            # first video frame of each span
+    lay: WindowLayout
+    flat_frame: Tensor               # (F,) video frame of each flat frame
+    flat_track: Tensor               # (F,) track of each flat frame
+    smooth_valid: Tensor             # (F - 2,) bool: flat frames t-1, t, t+1 of one track
+    K: Tensor                        # (T, 3, 3)
+    R_slam: Tensor                   # (T, 3, 3) camera-to-world, SLAM frame
+    t_slam: Tensor                   # (T, 3)
+    # observed track frames
+    obs_flat: Tensor                 # (M,) flat frame
+    obs_frame: Tensor                # (M,) video frame
+    keypoints: Tensor                # (M, 24, 2)
+    confidence: Tensor               # (M, 24), zero below min_confidence
+    # per window (dense over the span, gaps filled)
+    local_obs: Tensor                # (N, W, 23, 3, 3) the detector's local pose
+    pose_weight: Tensor              # (N, W) stitch weight where observed, else 0
+    pairs: tuple[Tensor, Tensor, Tensor, Tensor]
+    # prior latents at initialisation and the encoder's Gaussian
+    z_root0: Tensor
+    z_local0: Tensor
+    mu_root: Tensor
+    sigma_root: Tensor
+    mu_local: Tensor
+    sigma_local: Tensor
+    yaw0: Tensor                     # (N,) heading of each window's first frame
+    beta0: Tensor                    # (K, 6) median phenotype
+    # camera transform and starts at initialisation
+    R0_init: Tensor                  # (3, 3)
+    log_s0: float
+    h0_init: float
+    start0: Tensor                   # (K, 2)
+    # SLAM points for E_PCL (observations outside every person box)
+    points: Tensor                   # (P, 3) SLAM frame
+    pcl_frame: Tensor                # (Q,)
+    pcl_point: Tensor                # (Q,)
+    pcl_uv: Tensor                   # (Q, 2)
+    report: dict
+
+    @property
+    def n_tracks(self) -> int:
+        return len(self.track_ids)
+
+
+def _fill_nearest(frames: np.ndarray, span: int) -> np.ndarray:
+    """``(span,)`` index into ``frames`` (sorted, relative to the span start) of the nearest observation."""
+    t = np.arange(span)
+    right = np.clip(np.searchsorted(frames, t), 0, len(frames) - 1)
+    left = np.clip(right - 1, 0, len(frames) - 1)
+    return np.where(np.abs(frames[left] - t) <= np.abs(frames[right] - t), left, right)
+
+
+def _align_to_up(u: np.ndarray) -> np.ndarray:
+    """The least rotation ``(3, 3)`` taking unit ``u`` to +Z."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(u, z)
+    c = float(u @ z)
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    Kx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + Kx + Kx @ Kx / (1.0 + c)
+
+
+def leg_length(rest_joints: Tensor) -> Tensor:
+    """Rest pelvis height over the mean ankle ``(...)`` of skeletons ``(..., 24, 3)``: the scale the
+    translation network's steps and heights are moved to a body of another size by."""
+    return rest_joints[..., 0, 2] - rest_joints[..., list(_ANKLES), 2].mean(-1)
+
+
+def check_observations(obs: SequenceObservations, *, min_confidence: float) -> None:
+    """Refuse observations PACE cannot use, with one line naming the part."""
+    where = f"{obs.name}"
+    if obs.slam is None:
+        raise HCMInputError(f"{where}: no slam.npz; PACE needs the SLAM cameras and points")
+    K = getattr(obs, "K", None)
+    if K is None:
+        raise HCMInputError(f"{where}: no intrinsics.npz; PACE needs the per-frame intrinsics K the method is given")
+    if len(K) != len(obs.slam.R_wc):
+        raise HCMInputError(f"{where}: intrinsics.npz has {len(K)} frames but slam.npz has {len(obs.slam.R_wc)}")
+    if not obs.tracks:
+        raise HCMInputError(f"{where}: tracks.npz has no track; PACE has nobody to fit")
+    for t in obs.tracks:
+        if not (t.keypoints_2d[..., 2] >= min_confidence).any():
+            raise HCMInputError(f"{where}: track {t.track_id} has no keypoint with confidence >= {min_confidence}")
+        if len(t.frames) > 1 and np.any(np.diff(t.frames) <= 0):
+            raise HCMInputError(f"{where}: track {t.track_id}: frames are not strictly increasing")
+
+
+def ground_height_slam(points: np.ndarray, R0: np.ndarray) -> float | None:
+    """The first camera's height over the ground in SLAM units: minus the 10th percentile of the SLAM
+    points' heights after ``R0`` (the ground is the lowest surface a camera films), or None with fewer
+    than 20 points below the camera."""
+    if len(points) == 0:
+        return None
+    z = points @ R0[2]
+    below = z[z < 0]
+    if len(below) < 20:
+        return None
+    return float(-np.percentile(below, 10))
+
+
+def _solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_tracks: int,
+                     ground_slam: float | None) -> tuple[float, float, np.ndarray, dict]:
+    """Least squares for ``x = [s, h0, start_1 (2), …, start_K (2)]`` with Huber reweighting (0.5 m).
+
+    Besides the per-frame rows, one row ``s · h_slam = h0`` says the first camera stands as high over the
+    SLAM points' ground as over the people's feet. It weighs as one frame's row: the points' ground is
+    rough (a tilt error of ``R0`` of a degree moves distant points by more than the camera's height), so it
+    only decides ``s`` when the camera barely moves and nothing else does. Without points, a weak pull of
+    ``s`` to 1 does."""
+    A = np.concatenate(rows_A)
+    b = np.concatenate(rows_b)
+    n = A.shape[1]
+    pull = np.zeros((1, n))
+    if ground_slam is not None:
+        pull[0, 0], pull[0, 1] = ground_slam, -1.0
+        target = 0.0
+    else:
+        pull[0, 0] = 0.05 * np.sqrt(len(A) / 3.0)
+        target = pull[0, 0]
+    A_all = np.concatenate([A, pull])
+    b_all = np.concatenate([b, [target]])
+    w = np.ones(len(A_all))
+    for _ in range(5):
+        x, *_ = np.linalg.lstsq(A_all * w[:, None], b_all * w, rcond=None)
+        r = np.abs(A_all @ x - b_all)
+        w = np.sqrt(np.where(r <= 0.5, 1.0, 0.5 / np.maximum(r, 1e-12)))
+        w[-1] = 1.0
+    s = float(x[0])
+    resid = A @ x - b
+    info = {"fit_rows": int(len(A)), "fit_residual_median_m": float(np.median(np.abs(resid))),
+            "ground_height_slam": ground_slam,
+            "camera_motion_slam": float(np.linalg.norm(A[:, 0]))}
+    if not s > 1e-6:  # a negative or zero scale: the fit is meaningless, keep the SLAM's
+        info["scale_fallback"] = f"fitted s = {s:.4g} <= 0; s = 1 kept"
+        s = 1.0
+    return s, float(x[1]), x[2:].reshape(n_tracks, 2), info
+
+
+def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *, device: torch.device | str = "cpu",
+                  dtype: torch.dtype = torch.float32) -> PaceProblem:
+    """The problem and its initialisation from one sequence's observations (see the module docstring)."""
+    check_observations(obs, min_confidence=config.min_confidence)
+    slam = obs.slam
+    T = len(slam.R_wc)
+    K_np = np.asarray(obs.K, dtype=np.float64)
+    W_img, H_img = (obs.image_size if obs.image_size is not None
+                    else (int(round(2 * (K_np[0, 0, 2] + 0.5))), int(round(2 * (K_np[0, 1, 2] + 0.5)))))
+    R_s, t_s = np.asarray(slam.R_wc, np.float64), np.asarray(slam.t_wc, np.float64)
+    tracks = sorted(obs.tracks, key=lambda t: t.track_id)
+
+    # R0: the mean detected up-axis to +Z.
+    ups = []
+    for tr in tracks:
+        Rc = axis_angle_to_matrix(tr.cam_global_orient)
+        ups.append(np.einsum("tij,tjk->tik", R_s[tr.frames], Rc)[:, :, 2])
+    u = np.concatenate(ups).mean(0)
+    R0 = _align_to_up(u / np.linalg.norm(u))
+
+    spans = [int(tr.frames[-1] - tr.frames[0] + 1) for tr in tracks]
+    lay = layout(spans)
+    offsets = lay.offsets.numpy()
+    flat_frame = np.concatenate([np.arange(tr.frames[0], tr.frames[-1] + 1) for tr in tracks])
+    flat_track = lay.flat_track().numpy()
+
+    root_world = np.zeros((lay.n_frames, 3, 3))
+    local = np.zeros((lay.n_frames, 23, 3, 3))
+    observed = np.zeros(lay.n_frames, dtype=bool)
+    beta0 = np.zeros((len(tracks), 6))
+    obs_flat, obs_frame, kps, confs, pelvis_cam = [], [], [], [], []
+    for k, tr in enumerate(tracks):
+        rel = tr.frames - tr.frames[0]
+        near = _fill_nearest(rel, spans[k])
+        f_near = tr.frames[near]
+        Rc = axis_angle_to_matrix(tr.cam_global_orient)[near]
+        sl = slice(offsets[k], offsets[k] + spans[k])
+        root_world[sl] = np.einsum("ij,tjk,tkl->til", R0, R_s[f_near], Rc)
+        local[sl] = axis_angle_to_matrix(tr.body_pose)[near]
+        observed[offsets[k] + rel] = True
+        beta0[k] = np.median(tr.phenotype, axis=0)
+        obs_flat.append(offsets[k] + rel)
+        obs_frame.append(tr.frames)
+        kps.append(tr.keypoints_2d[..., :2])
+        conf = tr.keypoints_2d[..., 2].copy()
+        conf[conf < config.min_confidence] = 0.0
+        confs.append(conf)
+        pelvis_cam.append(tr.cam_transl)  # + rest pelvis of the track's shape, added below
+    beta0 = np.clip(beta0, 0.0, 1.0)
+
+    f64 = torch.float64
+    with torch.no_grad():
+        rest_tracks = body.rest_joints_torch(torch.as_tensor(beta0, dtype=body.dtype, device=body.device)).cpu().to(f64)
+    rest_prior = prior.rest_joints.detach().cpu().to(f64)
+    forward, _ = rest_axes(rest_prior)
+    forward_t = torch.as_tensor(forward, dtype=f64)
+
+    # Windows of the initial world motion, canonicalised by each window's first heading, encoded.
+    root_w = torch.as_tensor(root_world, dtype=f64)[lay.index]            # (N, W, 3, 3)
+    local_w = torch.as_tensor(local, dtype=f64)[lay.index]
+    yaw0 = heading_yaw(root_w[:, 0], rest_forward=forward_t)              # (N,)
+    root_c = rot_z(-yaw0)[:, None] @ root_w
+    prior_dev = prior.device
+    with torch.no_grad():
+        lat = prior.encode(root_c.to(prior_dev, torch.float32), local_w.to(prior_dev, torch.float32))
+        lat = {k: v.detach().cpu().to(f64) for k, v in lat.items()}
+        dec = prior.decode(lat["mu_root"].to(prior_dev, torch.float32), lat["mu_local"].to(prior_dev, torch.float32))
+        root_dec = rot_z(yaw0)[:, None] @ dec["root_orient"].cpu().to(f64)
+        tr_out = prior.translate(root_dec.to(prior_dev, torch.float32), dec["local_rot"].to(prior_dev, torch.float32))
+    from baselines.prior.windows import stitch
+
+    ratio = (leg_length(rest_tracks) / leg_length(rest_prior)).numpy()   # (K,)
+    vel = stitch(tr_out["velocity"].cpu().to(f64), lay).numpy()          # (F, 3) m/frame, training skeleton
+    height = stitch(tr_out["height"].cpu().to(f64), lay).numpy()         # (F,)
+    rest0_prior_z = float(rest_prior[0, 2])
+
+    # s, h0, starts: the camera-frame pelvis carried into the world lands on the network's trajectory.
+    rows_A, rows_b = [], []
+    for k, tr in enumerate(tracks):
+        sl = slice(offsets[k], offsets[k] + spans[k])
+        v = vel[sl, :2] * ratio[k]
+        Q = np.concatenate([np.zeros((1, 2)), np.cumsum(v[:-1], axis=0)])  # (span, 2) from the start
+        Z = ratio[k] * (rest0_prior_z + height[sl])
+        rel = tr.frames - tr.frames[0]
+        c = pelvis_cam[k] + rest_tracks[k, 0].numpy()                       # (Tk, 3) camera-frame pelvis
+        Rc_world = np.einsum("ij,tjk->tik", R0, R_s[tr.frames])
+        a = np.einsum("tij,tj->ti", Rc_world, c)                            # R0 R_t c
+        ts = t_s[tr.frames] @ R0.T                                          # R0 t_t
+        n = len(rel)
+        A = np.zeros((3 * n, 2 + 2 * len(tracks)))
+        A[0::3, 0], A[1::3, 0], A[2::3, 0] = ts[:, 0], ts[:, 1], ts[:, 2]
+        A[2::3, 1] = 1.0
+        A[0::3, 2 + 2 * k] = -1.0
+        A[1::3, 3 + 2 * k] = -1.0
+        bvec = np.zeros(3 * n)
+        bvec[0::3] = Q[rel, 0] - a[:, 0]
+        bvec[1::3] = Q[rel, 1] - a[:, 1]
+        bvec[2::3] = Z[rel] - a[:, 2]
+        rows_A.append(A)
+        rows_b.append(bvec)
+    pts = np.asarray(slam.points, np.float64).reshape(-1, 3)
+    s, h0, starts, fit_info = _solve_placement(rows_A, rows_b, len(tracks), ground_height_slam(pts, R0))
+
+    # E_PCL observations: outside every observed person box of their frame.
+    po = np.asarray(slam.point_obs, np.float64).reshape(-1, 4)
+    keep = np.ones(len(po), dtype=bool)
+    if len(po):
+        f = po[:, 0].astype(int)
+        for tr in tracks:
+            box = np.full((T, 4), np.nan)
+            box[tr.frames] = tr.bbox
+            b = box[f]
+            inside = (po[:, 2] >= b[:, 0]) & (po[:, 2] <= b[:, 2]) & (po[:, 3] >= b[:, 1]) & (po[:, 3] <= b[:, 3])
+            keep &= ~inside
+    po = po[keep]
+
+    obs_flat_np = np.concatenate(obs_flat)
+    pose_weight = (lay.weight * torch.as_tensor(observed)[lay.index]).to(f64)
+    seg = flat_track
+    smooth_valid = (seg[2:] == seg[1:-1]) & (seg[1:-1] == seg[:-2])
+    sig = lambda lv: torch.clamp(torch.exp(0.5 * lv), min=config.vae_min_sigma)  # noqa: E731
+    to = lambda x, dt=dtype: torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x).to(device=device, dtype=dt)  # noqa: E731
+    long = torch.long
+    report = {"R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": lay.n_windows,
+              "n_flat_frames": lay.n_frames, "leg_ratio": ratio.tolist(), "pcl_observations": int(len(po)),
+              "pcl_observations_in_boxes": int((~keep).sum()), **fit_info}
+    pairs = tuple(p.to(device) for p in overlap_pairs(lay))
+    return PaceProblem(
+        name=obs.name, n_frames=T, image_size=(int(W_img), int(H_img)), track_ids=[t.track_id for t in tracks],
+        span_start=[int(t.frames[0]) for t in tracks], lay=lay.to(device, dtype),
+        flat_frame=to(flat_frame, long), flat_track=to(flat_track, long), smooth_valid=to(smooth_valid, torch.bool),
+        K=to(K_np), R_slam=to(R_s), t_slam=to(t_s),
+        obs_flat=to(obs_flat_np, long), obs_frame=to(np.concatenate(obs_frame), long),
+        keypoints=to(np.concatenate(kps)), confidence=to(np.concatenate(confs)),
+        local_obs=to(local_w), pose_weight=to(pose_weight), pairs=pairs,
+        z_root0=to(lat["mu_root"]), z_local0=to(lat["mu_local"]),
+        mu_root=to(lat["mu_root"]), sigma_root=to(sig(lat["logvar_root"])),
+        mu_local=to(lat["mu_local"]), sigma_local=to(sig(lat["logvar_local"])),
+        yaw0=to(yaw0), beta0=to(beta0), R0_init=to(R0), log_s0=float(np.log(s)), h0_init=h0,
+        start0=to(starts), points=to(pts), pcl_frame=to(po[:, 0], long), pcl_point=to(po[:, 1], long),
+        pcl_uv=to(po[:, 2:4]), report=report,
+    )
+
+
+__all__ = ["CONTACT_JOINTS", "PaceProblem", "build_problem", "check_observations", "leg_length"]

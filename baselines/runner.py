@@ -1,0 +1,435 @@
+"""The method runner: one method over every sequence of an observations folder (docs/runner.md).
+
+A method is a :class:`Method`: a name, a help line, ``run(observations, options, context)`` and, for
+its command-line flags, ``add_arguments`` / ``options_from_args`` / ``options_to_dict``. The registry
+:data:`METHODS` names each one's ``module:ATTRIBUTE``, imported only when asked for
+(:func:`get_method`); ``hcm-baseline METHOD`` is built from it. :func:`run_method` gives the method
+each ``OBS/seq_XXXXX/`` as a :class:`~hcm.io.observations.SequenceObservations` (with the
+intrinsics), never a dataset, and writes
+
+    OUT/seq_XXXXX.npz              the prediction (written last: its existence marks the sequence done)
+    OUT/<variant>/seq_XXXXX.npz    each variant of a :class:`MethodOutput` (e.g. ``stage1``)
+    OUT/logs/seq_XXXXX.json        a :class:`MethodOutput`'s log
+    OUT/method.json                the run's record (and ``OUT/<variant>/method.json``)
+
+Sequences run in ``workers`` spawned processes, which compute; the parent process writes every file
+(atomically), so an interrupted run (Ctrl-C, SIGTERM) keeps the sequences it finished and leaves
+nothing of the one it was on. A rerun skips the sequences already done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import importlib
+import math
+import multiprocessing as mp
+import os
+import re
+import signal
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcm.errors import FormatError, HCMInputError
+from hcm.io.atomic import write_json
+from hcm.io.observations import SequenceObservations, read_observations, read_observations_record
+from hcm.io.predictions import SequencePrediction, write_prediction
+
+#: name → "module:ATTRIBUTE" of its :class:`Method`, imported lazily by :func:`get_method`.
+METHODS: dict[str, str] = {
+    "direct": "baselines.direct:METHOD",
+    "pace": "baselines.pace.method:METHOD",
+}
+
+#: Methods from outside the tree: ``NAME=module:ATTRIBUTE[,NAME=module:ATTRIBUTE…]`` (the module on
+#: ``sys.path``/``PYTHONPATH``) extends :data:`METHODS` for :func:`registry` and ``hcm-baseline``.
+METHODS_ENV = "HCM_BASELINE_METHODS"
+
+#: The run record written as ``OUT/method.json``.
+RUN_FORMAT = "hcm-method-run"
+RUN_VERSION = 1
+RUN_FILE = "method.json"
+LOGS_DIR = "logs"
+_VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+@dataclass
+class RunContext:
+    """What a method may use besides its observations and options."""
+
+    device: str          # "cpu" or "cuda"
+    seed: int            # the run's --seed (torch is seeded with it before each sequence)
+    threads: int         # torch threads this worker may use
+    #: ``progress(part, step, steps, value)``: a method's inner progress (an optimiser's stage, its step and
+    #: its current loss), shown as a second bar under the sequences'; None in worker processes.
+    progress: Callable[[str, int, int, float], None] | None = None
+
+
+@dataclass
+class MethodOutput:
+    """A prediction with extras: variants (sub-folder name → prediction) and a JSON-able log."""
+
+    prediction: SequencePrediction
+    variants: dict[str, SequencePrediction] = field(default_factory=dict)
+    log: dict[str, Any] = field(default_factory=dict)
+
+
+def no_arguments(parser: argparse.ArgumentParser) -> None:
+    """The default ``add_arguments``: a method without flags of its own."""
+
+
+def no_options(args: argparse.Namespace) -> None:
+    """The default ``options_from_args``: no options (``None``)."""
+    return None
+
+
+def options_dict(options: Any) -> dict:
+    """The default ``options_to_dict``: ``{}`` for ``None``, the fields of a dataclass, ``to_dict()``
+    where the object has one, a dict as it is."""
+    if options is None:
+        return {}
+    if dataclasses.is_dataclass(options) and not isinstance(options, type):
+        return dataclasses.asdict(options)
+    if hasattr(options, "to_dict"):
+        return dict(options.to_dict())
+    if isinstance(options, dict):
+        return dict(options)
+    raise TypeError(f"options_to_dict: cannot turn a {type(options).__name__} into a dict; give the Method one")
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method the runner can run. ``run`` and the options must be picklable (module-level functions,
+    dataclasses) for ``--workers`` > 1."""
+
+    name: str
+    help: str
+    run: Callable[[SequenceObservations, Any, RunContext], SequencePrediction | MethodOutput]
+    add_arguments: Callable[[argparse.ArgumentParser], None] = no_arguments
+    options_from_args: Callable[[argparse.Namespace], Any] = no_options
+    options_to_dict: Callable[[Any], dict] = options_dict
+
+
+class MethodUnavailable(HCMInputError):
+    """A registered method whose module cannot be imported (or has no such attribute)."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during :func:`run_method`: ``done`` sequences are complete in ``out`` (of ``total``)."""
+
+    def __init__(self, out: Path, done: int, total: int):
+        super().__init__(f"{done} of {total} sequences done")
+        self.out, self.done, self.total = out, done, total
+
+
+def registry() -> dict[str, str]:
+    """:data:`METHODS` with those of the environment variable :data:`METHODS_ENV` added."""
+    methods = dict(METHODS)
+    for item in filter(None, (s.strip() for s in os.environ.get(METHODS_ENV, "").split(","))):
+        name, sep, spec = item.partition("=")
+        if not sep or ":" not in spec or not name.strip():
+            raise HCMInputError(f"${METHODS_ENV}: expected NAME=module:ATTRIBUTE items separated by commas, "
+                                f"got {item!r}")
+        methods[name.strip()] = spec.strip()
+    return methods
+
+
+def get_method(name: str) -> Method:
+    """Import the method registered as ``name``; :class:`MethodUnavailable` when its module fails to import."""
+    methods = registry()
+    if name not in methods:
+        raise HCMInputError(f"unknown method {name!r}; registered: {', '.join(sorted(methods))}")
+    module_name, _, attr = methods[name].partition(":")
+    try:
+        method = getattr(importlib.import_module(module_name), attr)
+    except Exception as exc:  # noqa: BLE001 — a broken method must not take the others down
+        raise MethodUnavailable(f"method {name!r} is unavailable: {type(exc).__name__}: {exc}") from exc
+    if not isinstance(method, Method):
+        raise MethodUnavailable(f"method {name!r} is unavailable: {methods[name]} is a "
+                                f"{type(method).__name__}, not a baselines.runner.Method")
+    return method
+
+
+# -- running ---------------------------------------------------------------------------------------------
+
+
+def _hcm_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hcm-bench")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays made plain, tuples made lists, NaN and inf made ``None``."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return jsonable(value.item())
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _set_threads(threads: int) -> int | None:
+    """``torch.set_num_threads(threads)``; the previous number (``None`` without torch)."""
+    try:
+        import torch
+    except ImportError:
+        return None
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    return previous
+
+
+def _init_worker(threads: int) -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the run and ends the workers itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _set_threads(threads)
+
+
+def _compute(job: tuple[Method, Any, str, RunContext]) -> tuple[SequencePrediction, dict[str, SequencePrediction],
+                                                                    dict[str, Any] | None]:
+    """Read one observation folder and run the method on it (in a worker or in the parent)."""
+    method, options, seq_dir, ctx = job
+    seq_dir = Path(seq_dir)
+    obs = read_observations(seq_dir)
+    if obs.K is None:
+        raise FormatError(seq_dir / "intrinsics.npz", None,
+                          "an existing .npz file (hcm-perceive writes it; perceive older observations again)",
+                          "no such file")
+    with contextlib.suppress(ImportError):
+        import torch
+
+        torch.manual_seed(ctx.seed)
+    try:
+        out = method.run(obs, options, ctx)
+    except FormatError:
+        raise
+    except HCMInputError as exc:  # name the observations it is about
+        raise HCMInputError(f"{seq_dir}: {exc}") from None
+    if isinstance(out, SequencePrediction):
+        return out, {}, None
+    if not isinstance(out, MethodOutput):
+        raise TypeError(f"method {method.name!r} returned a {type(out).__name__} for {seq_dir.name}; "
+                        "expected a SequencePrediction or a MethodOutput")
+    for name in out.variants:
+        if not _VARIANT_NAME.fullmatch(name) or name == LOGS_DIR or name.startswith("seq_"):
+            raise ValueError(f"method {method.name!r}: variant name {name!r} is not a plain folder name "
+                             f"(letters, digits, _.-; not {LOGS_DIR!r}, not seq_*)")
+    return out.prediction, dict(out.variants), (jsonable(out.log) if out.log else None)
+
+
+def find_sequences(obs_dir: Path) -> list[str]:
+    """The ``seq_*`` sub-folders of an observations folder, sorted."""
+    if not obs_dir.is_dir():
+        raise FormatError(obs_dir, None, "an observations folder (hcm-perceive's output)", "no such folder")
+    names = sorted(p.name for p in obs_dir.iterdir() if p.is_dir() and p.name.startswith("seq_"))
+    if not names:
+        raise FormatError(obs_dir, None, "seq_XXXXX/ observation folders", "none")
+    return names
+
+
+def _check_resume(path: Path, record: dict[str, Any]) -> None:
+    """A rerun into ``OUT`` must be the same run (method, options, seed, observations), or ``--force``."""
+    if not path.exists():
+        return
+    from hcm.io.validate import load_json
+
+    old = load_json(path)
+    if not isinstance(old, dict):
+        raise FormatError(path, None, "a JSON object (the record of an earlier run)", type(old).__name__)
+    for key in ("method", "options", "seed", "observations"):
+        if old.get(key) != record[key]:
+            raise FormatError(path, key, f"{record[key]!r} to go on with this earlier run (or --force to redo it, "
+                              "or another --out)", repr(old.get(key)))
+
+
+class _Outputs:
+    """The files of ``OUT``: written in the parent, atomically, the main prediction last."""
+
+    def __init__(self, out: Path, record: dict[str, Any]):
+        self.out = out
+        self.record = record
+        self.variants: set[str] = {p.parent.name for p in out.glob(f"*/{RUN_FILE}")} - {LOGS_DIR}
+
+    def done(self, folder: Path) -> list[str]:
+        return sorted(p.stem for p in folder.glob("seq_*.npz"))
+
+    def write_records(self) -> None:
+        write_json(self.out / RUN_FILE, {**self.record, "sequences": self.done(self.out)})
+        for v in sorted(self.variants):
+            write_json(self.out / v / RUN_FILE, {**self.record, "variant": v, "sequences": self.done(self.out / v)})
+
+    def write(self, name: str, pred: SequencePrediction, variants: dict[str, SequencePrediction],
+              log: dict[str, Any] | None) -> None:
+        written: list[Path] = []
+        try:
+            for v, vpred in variants.items():
+                path = self.out / v / f"{name}.npz"
+                written.append(path)
+                write_prediction(path, vpred)
+                self.variants.add(v)
+            if log is not None:
+                path = self.out / LOGS_DIR / f"{name}.json"
+                written.append(path)
+                write_json(path, log)
+            write_prediction(self.out / f"{name}.npz", pred)
+        except BaseException:  # the sequence is not done: none of its files stays
+            for path in written:
+                path.unlink(missing_ok=True)
+            raise
+        self.write_records()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (kill, a batch system) ends the run as Ctrl-C does."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread: signals stay as they are
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _progress(enabled: bool):
+    """A rich progress bar over sequences (on stdout, as hcm-perceive's: stderr keeps to problems); ``None``
+    when off."""
+    if not enabled:
+        return contextlib.nullcontext(None)
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("ETA"), TimeRemainingColumn())
+    return Progress(*columns, transient=False)
+
+
+def _end_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: queued sequences are cancelled, running workers ended (they write nothing)."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(timeout=5)
+
+
+def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, options: Any, workers: int = 1,
+               device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True) -> list[str]:
+    """Run ``method`` on every ``OBS/seq_*/`` and write ``OUT`` (module docstring); return the names of the
+    sequences written by this call (those already done are skipped unless ``force``).
+
+    Bad input raises :class:`~hcm.errors.HCMInputError` (a :class:`~hcm.errors.FormatError` naming the
+    file and key where there is one); Ctrl-C or SIGTERM raises :class:`RunInterrupted`.
+    """
+    obs_dir, out = Path(obs_dir), Path(out_dir)
+    if workers < 1:
+        raise HCMInputError(f"--workers: expected at least 1, got {workers}")
+    if device not in ("cpu", "cuda"):
+        raise HCMInputError(f"--device: expected cpu or cuda, got {device!r}")
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise HCMInputError("--device cuda: torch.cuda.is_available() is False here (a CPU build of torch, "
+                                "or no GPU); use --device cpu")
+    if out.exists() and not out.is_dir():
+        raise FormatError(out, None, "a folder for the predictions (--out)", "an existing file")
+    names = find_sequences(obs_dir)
+    obs_record = read_observations_record(obs_dir)
+    record = {"format": RUN_FORMAT, "version": RUN_VERSION, "method": method.name,
+              "options": jsonable(method.options_to_dict(options)), "seed": int(seed), "device": device,
+              "workers": int(workers), "hcm_bench_version": _hcm_version(),
+              "observations": str(obs_dir.resolve()),
+              "dataset": None if obs_record is None else obs_record.get("dataset")}
+    if not force:
+        _check_resume(out / RUN_FILE, record)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in [*out.glob(".seq_*.tmp"), *out.glob("*/.seq_*.tmp")]:  # temporaries of a killed run (SIGKILL)
+        stale.unlink(missing_ok=True)
+    outputs = _Outputs(out, record)
+    todo = [n for n in names if force or not (out / f"{n}.npz").exists()]
+    skipped = len(names) - len(todo)
+    if skipped:
+        print(f"hcm-baseline {method.name}: {skipped} of {len(names)} sequences already in {out}, skipped "
+              "(--force redoes them)")
+    outputs.write_records()
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    ctx = RunContext(device=device, seed=int(seed), threads=threads)
+    jobs = {n: (method, options, str(obs_dir / n), ctx) for n in todo}
+    written: list[str] = []
+    with _sigterm_as_interrupt(), _progress(progress and bool(todo)) as bar:
+        task = bar.add_task(method.name, total=len(todo)) if bar is not None else None
+
+        def finished(name: str, result) -> None:
+            outputs.write(name, *result)
+            written.append(name)
+            if bar is not None:
+                bar.console.log(name)
+                bar.advance(task)
+
+        try:
+            if workers == 1 or len(todo) <= 1:
+                previous = _set_threads(threads)
+                inner = bar.add_task("", total=1, visible=False) if bar is not None else None
+
+                def report(part: str, step: int, steps: int, value: float) -> None:
+                    bar.update(inner, description=f"  {current[0]} {part} loss {value:.4g}", completed=step,
+                               total=steps, visible=True)
+
+                current = [""]
+                try:
+                    for name in todo:
+                        current[0] = name
+                        method_, options_, seq_dir, _ = jobs[name]
+                        job = (method_, options_, seq_dir, replace(ctx, progress=report if bar is not None else None))
+                        finished(name, _compute(job))
+                    if bar is not None:
+                        bar.update(inner, visible=False)
+                finally:
+                    if previous is not None:
+                        _set_threads(previous)
+            else:
+                pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn"),
+                                           initializer=_init_worker, initargs=(threads,))
+                try:
+                    pending: dict[Future, str] = {pool.submit(_compute, jobs[n]): n for n in todo}
+                    while pending:
+                        ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                        # the finished ones first: a failure next to them must not lose them
+                        for fut in sorted(ready, key=lambda f: (f.exception() is not None, pending[f])):
+                            finished(pending.pop(fut), fut.result())
+                except BaseException:
+                    _end_pool(pool)
+                    raise
+                pool.shutdown(wait=True)
+        except KeyboardInterrupt:
+            done = sum((out / f"{n}.npz").exists() for n in names)  # the files say, whenever it struck
+            with contextlib.suppress(Exception):
+                outputs.write_records()
+            raise RunInterrupted(out, done, len(names)) from None
+    return written

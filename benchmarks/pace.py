@@ -1,0 +1,258 @@
+"""PACE against the direct baseline on one dataset, its ablation rows, and its runtime curve.
+
+    python benchmarks/pace.py DATASET --work DIR [--noise paper] [--seed 0] [--steps 500] [--sequences N]
+    python benchmarks/pace.py --runtime [--frames 250 500 1000 2000] [--people 4] [--steps 500]
+
+With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
+``hcm-baseline pace --stages 1,2,3,4 --variants`` → ``hcm-eval`` of every folder, printed as the paper's
+ablation table (our numbers), then PACE's change against direct beside the targets of docs/pace.md, and
+the stage-order checks. Everything under ``--work`` is kept and a rerun resumes (the runner skips the
+sequences already written), so a long run can be stopped and continued.
+
+With ``--runtime``: PACE's wall time (all four stages) on fixture sequences (hcm.fixtures, simulated
+perception, no rendering) of each ``--frames`` length with ``--people`` people, in one process, and how it
+grows: the ratio of the longest to the shortest and the exponent of a power-law fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ("W-MPJPE", "WA-MPJPE", "W-RJE", "PA-MPJPE", "ACCEL", "ATE", "ATE-S", "CAM ACCEL")
+#: The paper's HCM table (ablation and state of the art in one), for the layout and the direction of each change.
+PAPER = {
+    "initialisation": (1116.3, 650.0, 1083.1, 67.6, 54.3, 155.8, 1670.7, 17.1),
+    "stage1": (1116.3, 650.0, 1083.1, 67.6, 54.3, 155.8, 643.0, 17.1),
+    "stage2": (937.0, 488.2, 901.9, 67.6, 54.6, 155.8, 504.9, 18.1),
+    "stage3": (904.5, 478.2, 877.9, 66.6, 17.6, 155.8, 501.3, 17.3),
+    "stage4_no_pcl": (870.1, 487.4, 844.1, 67.6, 53.2, 166.4, 505.0, 15.4),
+    "stages_2-4": (978.6, 566.2, 939.7, 89.9, 16.1, 164.0, 550.6, 19.7),
+    "stages_3-4": (953.2, 490.0, 923.7, 68.8, 18.4, 160.1, 523.2, 17.1),
+    "direct": (1137.3, 780.3, 1100.9, 67.6, 51.3, 155.8, 1670.7, 17.1),
+    "stage4": (861.2, 478.3, 839.5, 65.3, 16.7, 137.5, 459.7, 16.2),
+}
+ROWS = ("direct", "stage1", "stage2", "stage3", "stage4_no_pcl", "stages_2-4", "stages_3-4", "stage4")
+LABELS = {"initialisation": "Initialisation", "direct": "HybrIK + SLAM (direct)", "stage1": "Stage-1 (cam. traj. transform)",
+          "stage2": "Stage-2 (+ global human orientation)", "stage3": "Stage-3 (+ local body pose)",
+          "stage4_no_pcl": "Stage-4 w/o E_PCL", "stages_2-4": "Stages 2-4 at once", "stages_3-4": "Stages 3-4 at once",
+          "stage4": "Stage-4 (PACE)"}
+#: PACE against direct: the largest relative change each column may have (None: "not worse").
+TARGETS = {"W-MPJPE": -0.24, "WA-MPJPE": -0.38, "W-RJE": -0.23, "PA-MPJPE": 0.0, "ACCEL": -0.65, "ATE": -0.11,
+           "ATE-S": -0.70, "CAM ACCEL": 0.0}
+
+
+def _fmt(v) -> str:
+    return "—" if v is None else f"{v:.1f}"
+
+
+def accuracy(args: argparse.Namespace) -> None:
+    from baselines.pace.method import PaceOptions
+    from baselines.pace.config import PaceConfig
+    from baselines.perception.perceive import perceive_dataset
+    from baselines.runner import get_method, run_method
+    from evaluation.evaluate import evaluate
+    from hcm.io.dataset import Dataset
+
+    work: Path = args.work
+    ds = Dataset(args.dataset)
+    names = ds.sequence_names[: args.sequences] if args.sequences else ds.sequence_names
+    obs = work / f"obs_{args.noise}"
+    todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
+    if todo:
+        perceive_dataset(args.dataset, obs, noise=args.noise, seed=args.seed, sequences=todo)
+    # Only the chosen sequences are run: a folder of links keeps the runner to them.
+    sub = work / f"obs_{args.noise}_{len(names)}"
+    sub.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        link = sub / n
+        if not link.exists():
+            link.symlink_to((obs / n).resolve(), target_is_directory=True)
+    t0 = time.perf_counter()
+    run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True)
+    opts = PaceOptions(config=PaceConfig().with_steps(args.steps), write_stages=(1, 2, 3, 4), variants=True)
+    run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True)
+    print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
+    folders = {"direct": work / "direct", "stage4": work / "pace"}
+    folders.update({r: work / "pace" / r for r in ROWS if r not in folders})
+    rows = {}
+    for r, folder in folders.items():
+        rows[r] = evaluate(folder, args.dataset, n_bootstrap=200, seed=args.seed, strict=False).overall
+    frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in names)
+    print(f"\ndataset {args.dataset}: {len(names)} of {len(ds.sequence_names)} sequences, {frames} frames; "
+          f"noise {args.noise}, seed {args.seed}, {args.steps} steps a stage\n")
+    print("| method | " + " | ".join(COLUMNS) + " |")
+    print("|---|" + "---|" * len(COLUMNS))
+    for r in ROWS:
+        print(f"| {LABELS[r]} | " + " | ".join(_fmt(rows[r].get(c)) for c in COLUMNS) + " |")
+    print("\nthe paper's (its HCM table):\n")
+    print("| method | " + " | ".join(COLUMNS) + " |")
+    print("|---|" + "---|" * len(COLUMNS))
+    for r, vals in PAPER.items():
+        print(f"| {LABELS.get(r, r)} | " + " | ".join(f"{v:.1f}" for v in vals) + " |")
+    print("\nPACE (stage 4) against direct, relative change:\n")
+    print("| column | direct | PACE | change | target | paper | |")
+    print("|---|---|---|---|---|---|---|")
+    init = PAPER["direct"]
+    for i, c in enumerate(COLUMNS):
+        d, p = rows["direct"].get(c), rows["stage4"].get(c)
+        if d is None or p is None or d == 0:
+            print(f"| {c} | {_fmt(d)} | {_fmt(p)} | — | — | — | not scored |")
+            continue
+        change = p / d - 1
+        paper = PAPER["stage4"][i] / init[i] - 1
+        ok = change <= TARGETS[c] + (1e-9 if TARGETS[c] == 0 else 0)
+        goal = "not worse" if TARGETS[c] == 0 else f"≤ {TARGETS[c]:+.0%}"
+        print(f"| {c} | {d:.1f} | {p:.1f} | {change:+.1%} | {goal} | {paper:+.1%} | {'met' if ok else 'MISSED'} |")
+    s = {r: rows[r] for r in ROWS}
+    checks = [
+        ("W-MPJPE falls from stage 1 to stage 4",
+         all((s[a]["W-MPJPE"] or 0) >= (s[b]["W-MPJPE"] or 0) for a, b in
+             [("stage1", "stage2"), ("stage2", "stage3"), ("stage3", "stage4")])),
+        ("ACCEL drops at stage 3", (s["stage3"]["ACCEL"] or 0) < (s["stage2"]["ACCEL"] or 0)),
+        ("stage 4 without E_PCL is worse on ATE", (s["stage4_no_pcl"]["ATE"] or 0) > (s["stage4"]["ATE"] or 0)),
+        ("stages 2-4 at once worse on W-MPJPE", (s["stages_2-4"]["W-MPJPE"] or 0) > (s["stage4"]["W-MPJPE"] or 0)),
+        ("stages 3-4 at once worse on W-MPJPE", (s["stages_3-4"]["W-MPJPE"] or 0) > (s["stage4"]["W-MPJPE"] or 0)),
+    ]
+    print("\nstage order (the paper's):\n")
+    for text, ok in checks:
+        print(f"- {text}: {'yes' if ok else 'NO'}")
+    if args.figures:
+        figures(args, names[0])
+
+
+def figures(args: argparse.Namespace, name: str) -> None:
+    """docs/img/pace_losses.png (every stage's loss curve of one sequence) and docs/img/pace_topdown.png
+    (camera and people seen from above: direct, then after each stage, each Sim(3)-aligned to the ground
+    truth on its camera as the evaluator's ATE does)."""
+    import json
+
+    import matplotlib
+
+    from evaluation.matching import match_tracks
+    from evaluation.metrics import ate_alignment
+    from evaluation.plots import new_figure
+    from hcm.conventions import ROOT_JOINT
+    from hcm.io.atomic import atomic_open
+    from hcm.io.dataset import Dataset
+    from hcm.io.predictions import read_prediction
+
+    log = json.loads((args.work / "pace" / "logs" / f"{name}.json").read_text())
+    fig = new_figure(figsize=(11, 3.2))
+    axes = fig.subplots(1, 4)
+    for ax, st in zip(axes, log["stages"][:4]):
+        steps = np.arange(len(st["total"]))
+        ax.semilogy(steps, st["total"], "k-", lw=2, label="total (weighted)")
+        for term, vals in sorted(st["terms"].items()):
+            v = np.asarray(vals, float)
+            if np.all(v > 0):
+                ax.semilogy(steps, v, lw=1, label=term)
+        ax.set_title(f"{st['name']} ({st['seconds']:.0f} s)")
+        ax.set_xlabel("step")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("energy (terms unweighted)")
+    axes[-1].legend(fontsize=6, loc="upper right")
+    fig.suptitle(f"PACE loss curves, {name}")
+    fig.tight_layout()
+    out = Path(args.figures)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out / "pace_losses.png", "wb") as f:
+        fig.savefig(f, format="png", dpi=90)
+
+    gt = Dataset(args.dataset).sequence(name)
+    panels = [("direct", args.work / "direct")] + [(f"stage {i}", args.work / "pace" / f"stage{i}") for i in range(1, 5)]
+    fig = new_figure(figsize=(15, 3.4))
+    axes = fig.subplots(1, len(panels))
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
+    gt_c = gt.camera.centers
+    for ax, (label, folder) in zip(axes, panels):
+        pred = read_prediction(folder / f"{name}.npz", n_frames=gt.n_frames)
+        pc = pred.camera.centers
+        world = ate_alignment(pc, gt_c, with_scale=True)
+        ax.plot(gt_c[:, 0], gt_c[:, 1], "k-", lw=2)
+        ax.plot(*world.apply(pc)[:, :2].T, "k--", lw=1.2)
+        for i, person in enumerate(gt.people):
+            root = person.joints_world[:, ROOT_JOINT]
+            ax.plot(root[:, 0], root[:, 1], "-", color=colors[i % len(colors)], lw=2)
+        pairs = match_tracks([t.frames for t in pred.tracks], [t.bbox for t in pred.tracks],
+                             [p.frames for p in gt.people], [p.bbox for p in gt.people]).pairs
+        person_of = {k: p for k, p, _ in pairs}
+        for k, tr in enumerate(pred.tracks):
+            root = world.apply(tr.joints_world[:, ROOT_JOINT])
+            c = colors[person_of[k] % len(colors)] if k in person_of else "0.5"
+            ax.plot(root[:, 0], root[:, 1], "--", color=c, lw=1.2)
+        ax.set_title(label)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("y (m); solid: ground truth, dashed: estimate")
+    fig.suptitle(f"{name} from above: camera (black) and people, each estimate Sim(3)-aligned on its camera")
+    fig.tight_layout()
+    with atomic_open(out / "pace_topdown.png", "wb") as f:
+        fig.savefig(f, format="png", dpi=90)
+    print(f"figures: {out / 'pace_losses.png'}, {out / 'pace_topdown.png'}")
+
+
+def runtime(args: argparse.Namespace) -> None:
+    import torch
+
+    from baselines.pace.config import PaceConfig
+    from baselines.pace.method import PaceOptions, run_pace
+    from baselines.perception.perceive import perceive_dataset
+    from hcm.fixtures import make_dataset
+    from hcm.io.observations import read_observations
+
+    opts = PaceOptions(config=PaceConfig().with_steps(args.steps))
+    print(f"PACE runtime, all four stages of {args.steps} steps, {args.people} people, one process, "
+          f"{torch.get_num_threads()} torch threads, device {args.device}\n")
+    print("| frames | windows | seconds | seconds per step |")
+    print("|---|---|---|---|")
+    times = []
+    with tempfile.TemporaryDirectory(prefix="hcm-pace-rt-") as tmp:
+        for n in args.frames:
+            root = Path(tmp) / f"f{n}"
+            make_dataset(root / "gt", np.random.default_rng(n), n_sequences=1, n_frames=n, n_people=args.people,
+                         width=640, height=360, heuristics=("arc",))
+            perceive_dataset(root / "gt", root / "obs", noise="paper", seed=0)
+            obs = read_observations(root / "obs" / "seq_00000")
+            t0 = time.perf_counter()
+            res = run_pace(obs, opts, device=args.device)
+            dt = time.perf_counter() - t0
+            times.append(dt)
+            steps = sum(s["steps"] for s in res.log["stages"])
+            print(f"| {n} | {res.log['init']['n_windows']} | {dt:.1f} | {dt / max(steps, 1):.3f} |")
+    f = np.log(np.asarray(args.frames, float))
+    slope = float(np.polyfit(f, np.log(times), 1)[0]) if len(times) > 1 else math.nan
+    print(f"\nruntime({args.frames[-1]}) / runtime({args.frames[0]}) = {times[-1] / times[0]:.2f}; "
+          f"fitted exponent {slope:.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dataset", type=Path, nargs="?")
+    ap.add_argument("--work", type=Path, help="observations and predictions (kept; a rerun resumes)")
+    ap.add_argument("--noise", default="paper")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=500, help="steps of every stage (the paper: 500)")
+    ap.add_argument("--sequences", type=int, default=None, help="only the first N sequences")
+    ap.add_argument("--runtime", action="store_true", help="the runtime curve instead of the accuracy table")
+    ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
+    ap.add_argument("--people", type=int, default=4)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--figures", default=None, metavar="DIR",
+                    help="also draw the loss curves and the top-down views of the first sequence into DIR")
+    args = ap.parse_args()
+    if args.runtime:
+        runtime(args)
+    elif args.dataset is None or args.work is None:
+        ap.error("a DATASET and --work are needed (or --runtime)")
+    else:
+        accuracy(args)
+
+
+if __name__ == "__main__":
+    main()

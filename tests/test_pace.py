@@ -1,0 +1,290 @@
+"""PACE (baselines/pace): loss terms by hand, windows, gradients, stages, determinism, inputs only, bad input."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from baselines.pace import losses
+from baselines.pace.config import PaceConfig, Stage, merged, paper_stages
+from baselines.prior.windows import cut, layout, overlap_pairs, stitch, window_starts
+from hcm.errors import HCMInputError
+
+# ---- loss terms by hand -----------------------------------------------------------------------------
+
+
+def test_geman_mcclure_by_hand():
+    # A keypoint 100 px off with σ = 100 px: σ² r² / (σ² + r²) = 1e4 · 1e4 / 2e4 = 5000.
+    r2 = torch.tensor([100.0**2])
+    assert float(losses.geman_mcclure(r2, 100.0)) == pytest.approx(5000.0)
+    # Weighted by its confidence, and 0 for a keypoint on target.
+    uv = torch.tensor([[[100.0, 0.0], [5.0, 5.0]]])
+    target = torch.tensor([[[0.0, 0.0], [5.0, 5.0]]])
+    conf = torch.tensor([[0.5, 1.0]])
+    assert float(losses.reprojection(uv, target, conf, 100.0)) == pytest.approx(2500.0)
+    # Quadratic near zero, saturating at σ² far away.
+    assert float(losses.geman_mcclure(torch.tensor([1.0]), 100.0)) == pytest.approx(1.0, rel=1e-3)
+    assert float(losses.geman_mcclure(torch.tensor([1e12]), 100.0)) == pytest.approx(1e4, rel=1e-6)
+
+
+def test_pcl_is_zero_for_points_projected_exactly():
+    from hcm.geometry import axis_angle_to_matrix, project_points
+
+    rng = np.random.default_rng(0)
+    T, P = 5, 30
+    R_cw = axis_angle_to_matrix(rng.normal(0, 0.1, (T, 3)))
+    t_cw = rng.normal(0, 0.5, (T, 3))
+    K = np.broadcast_to(np.array([[300.0, 0, 159.5], [0, 300.0, 89.5], [0, 0, 1]]), (T, 3, 3)).copy()
+    pts = rng.normal(0, 1, (P, 3)) + np.array([0, 0, 6.0])
+    uv, _ = project_points(np.broadcast_to(pts, (T, P, 3)), K, R_cw, t_cw)
+    R_wc = np.swapaxes(R_cw, -1, -2)
+    t_wc = -np.einsum("tij,tj->ti", R_wc, t_cw)
+    f = torch.tensor(R_wc), torch.tensor(t_wc), torch.tensor(K)
+    uv_t, z = losses.project(torch.tensor(pts)[None].expand(T, P, 3), *f)
+    e = losses.reprojection(uv_t, torch.tensor(uv), torch.ones(T, P, dtype=torch.float64), 100.0)
+    assert float(e) < 1e-12
+    assert bool((z > 0).all())
+    # One point 3 px off in one frame costs ρ(9) = 1e4·9/(1e4 + 9).
+    target = torch.tensor(uv).clone()
+    target[2, 4, 0] += 3.0
+    e = losses.reprojection(uv_t, target, torch.ones(T, P, dtype=torch.float64), 100.0)
+    assert float(e) == pytest.approx(1e4 * 9 / (1e4 + 9), rel=1e-6)
+
+
+def test_contact_and_height_terms_by_hand():
+    # One window of 3 frames, one contact joint moving 0.1 m a frame, in contact with probability 1/2.
+    joints = torch.zeros(1, 3, 1, 3)
+    joints[0, :, 0, 0] = torch.tensor([0.0, 0.1, 0.2])
+    joints[0, :, 0, 2] = 0.3
+    contacts = torch.full((1, 3, 1), 0.5)
+    valid = torch.tensor([[True, True, False]])
+    # Only the step 0 → 1 has both frames valid: 0.5 · 0.1² = 0.005.
+    assert float(losses.contact_velocity(joints, contacts, valid)) == pytest.approx(0.005)
+    # Height 0.3 m with δ = 0.1: 0.5 · 0.2 over the two valid frames.
+    assert float(losses.contact_height(joints, contacts, valid, 0.1)) == pytest.approx(0.2)
+
+
+def test_smoothness_counts_only_frames_of_one_track():
+    x = torch.tensor([0.0, 1.0, 4.0, 9.0])[:, None]      # second differences 2, 2
+    assert float(losses.smoothness(x, torch.tensor([True, True]))) == pytest.approx(8.0)
+    assert float(losses.smoothness(x, torch.tensor([True, False]))) == pytest.approx(4.0)
+
+
+# ---- windows ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_windows_cut_and_stitch_are_exact_on_random_lengths(seed):
+    rng = np.random.default_rng(seed)
+    spans = [1, 16, 128, 129, 241] + rng.integers(1, 700, size=5).tolist()
+    lay = layout(spans)
+    x = torch.tensor(rng.normal(size=(lay.n_frames, 4, 3)))
+    np.testing.assert_allclose(stitch(cut(x, lay), lay).numpy(), x.numpy(), rtol=0, atol=1e-14)
+    # Every real frame's weights sum to one; padding weighs nothing.
+    total = torch.zeros(lay.n_frames, dtype=torch.float64).index_add(0, lay.index.reshape(-1), lay.weight.reshape(-1))
+    np.testing.assert_allclose(total.numpy(), 1.0, atol=1e-14)
+    assert float(lay.weight[~lay.valid].abs().sum()) == 0.0
+    # Consecutive windows share exactly 16 frames; the pairs point at the same flat frame.
+    wa, fa, wb, fb = overlap_pairs(lay)
+    assert torch.equal(lay.index[wa, fa], lay.index[wb, fb])
+    assert len(wa) == 16 * sum(len(window_starts(s)) - 1 for s in spans)
+    # A track with gaps is cut on its span: the windows of a track cover exactly its frames.
+    for k, span in enumerate(spans):
+        mine = lay.index[(lay.track == k)][lay.valid[lay.track == k]]
+        assert set(mine.tolist()) == set(range(int(lay.offsets[k]), int(lay.offsets[k]) + span))
+
+
+def test_window_starts():
+    assert window_starts(1) == [0]
+    assert window_starts(128) == [0]
+    assert window_starts(129) == [0, 112]
+    assert window_starts(240) == [0, 112]
+    assert window_starts(241) == [0, 112, 224]
+
+
+# ---- config -----------------------------------------------------------------------------------------
+
+
+def test_config_round_trip_and_refusals(tmp_path):
+    cfg = PaceConfig()
+    assert [s.name for s in cfg.stages] == ["stage1", "stage2", "stage3", "stage4"]
+    assert cfg.stages[3].lr == 0.001 and all(s.steps == 500 for s in cfg.stages)
+    assert PaceConfig.from_dict(cfg.to_dict()) == cfg
+    assert all(s.steps == 7 for s in cfg.with_steps(7).stages)
+    path = tmp_path / "c.json"
+    path.write_text('{"w_pcl": 0.0}')
+    assert PaceConfig.from_file(path).w_pcl == 0.0
+    path.write_text('{"w_pcll": 0.0}')
+    with pytest.raises(HCMInputError, match="w_pcll"):
+        PaceConfig.from_file(path)
+    with pytest.raises(HCMInputError, match="unknown variable group"):
+        Stage("x", ("cameras",), ("2d",))
+    m = merged(paper_stages()[1:], "2-4")
+    assert "camera" in m.variables and "pcl" in m.terms and m.lr == 0.01
+
+
+# ---- PACE on a tiny sequence ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def tiny_obs(tmp_path_factory):
+    """One 80-frame arc-camera sequence, two people (Anny on the fixture motion), ``low`` noise."""
+    from test_baseline_direct import make_anny_dataset
+
+    from baselines.perception.perceive import perceive_dataset
+
+    root = tmp_path_factory.mktemp("pace")
+    make_anny_dataset(root / "gt", np.random.default_rng(3), n_sequences=1, n_frames=80, n_people=2,
+                      heuristics=("arc",))
+    perceive_dataset(root / "gt", root / "obs", noise="low", seed=0)
+    return root
+
+
+def _read(root: Path):
+    from hcm.io.observations import read_observations
+
+    return read_observations(root / "obs" / "seq_00000")
+
+
+def _small(steps: int = 12):
+    from baselines.pace.method import PaceOptions
+
+    return PaceOptions(config=PaceConfig().with_steps(steps), write_stages=(1, 2, 3, 4))
+
+
+def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
+    from baselines.pace.method import _prior
+    from baselines.pace.model import GROUP_PARAMS, PaceModel
+    from baselines.pace.problem import build_problem
+    from hcm.body import get_body_model
+
+    obs = _read(tiny_obs)
+    cfg = PaceConfig()
+    prior = _prior(None, "cpu")
+    body = get_body_model("anny")
+    model = PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
+    for stage in cfg.stages:
+        free = model.vars.free(stage)
+        total, vals, _ = model.energy(stage.terms)
+        assert set(vals) == set(stage.terms)
+        total.backward()
+        names = {n for g in stage.variables for n in GROUP_PARAMS[g]}
+        for name, p in model.vars.named_parameters():
+            if name in names:
+                assert p.grad is not None and bool(torch.isfinite(p.grad).all()), (stage.name, name)
+            else:
+                assert p.grad is None, (stage.name, name)
+        assert len(free) == len(names)
+        for p in model.vars.parameters():
+            p.grad = None
+
+
+def test_every_stage_lowers_the_loss_and_pace_beats_direct(tiny_obs, tmp_path):
+    from baselines.direct import direct_sequence
+    from baselines.pace.method import run_pace
+    from evaluation.evaluate import evaluate
+    from hcm.io.predictions import write_prediction
+
+    obs = _read(tiny_obs)
+    res = run_pace(obs, _small(40))
+    for st in res.log["stages"]:
+        assert st["total"][-1] < st["total"][0], st["name"]
+        assert len(st["total"]) == st["steps"] + 1
+    assert sorted(res.extra) == ["stage1", "stage2", "stage3", "stage4"]
+    write_prediction(tmp_path / "pace" / "seq_00000.npz", res.prediction)
+    write_prediction(tmp_path / "direct" / "seq_00000.npz", direct_sequence(obs))
+    pace = evaluate(tmp_path / "pace", tiny_obs / "gt", n_bootstrap=10, workers=1).overall
+    direct = evaluate(tmp_path / "direct", tiny_obs / "gt", n_bootstrap=10, workers=1).overall
+    assert pace["W-MPJPE"] < direct["W-MPJPE"], (pace, direct)
+    # The output covers each track's whole span, and the camera every frame.
+    for tr, o in zip(res.prediction.tracks, sorted(obs.tracks, key=lambda t: t.track_id)):
+        assert tr.frames[0] == o.frames[0] and tr.frames[-1] == o.frames[-1]
+        assert len(tr.frames) == o.frames[-1] - o.frames[0] + 1
+    assert res.prediction.R_cw.shape == (len(obs.K), 3, 3)
+
+
+def test_pace_is_deterministic_and_branches_the_variants(tiny_obs):
+    from baselines.pace.method import PaceOptions, run_pace
+
+    obs = _read(tiny_obs)
+    opts = PaceOptions(config=PaceConfig().with_steps(4), variants=True)
+    a = run_pace(obs, opts)
+    b = run_pace(obs, opts)
+    assert sorted(a.extra) == ["stage4_no_pcl", "stages_2-4", "stages_3-4"]
+    for pa, pb in [(a.prediction, b.prediction)] + [(a.extra[k], b.extra[k]) for k in a.extra]:
+        assert np.array_equal(pa.R_cw, pb.R_cw) and np.array_equal(pa.t_cw, pb.t_cw)
+        for ta, tb in zip(pa.tracks, pb.tracks):
+            assert np.array_equal(ta.joints_world, tb.joints_world)
+    # Variants start where their base stage ended, so they differ from the main solution.
+    assert not np.array_equal(a.extra["stage4_no_pcl"].t_cw, a.prediction.t_cw)
+    assert [s.get("from") for s in a.log["stages"][4:]] == ["stage1", "stage2", "stage3"]
+
+
+def test_bad_observations_are_refused_with_one_line(tiny_obs):
+    from baselines.pace.method import run_pace
+
+    obs = _read(tiny_obs)
+    with pytest.raises(HCMInputError, match="no slam.npz"):
+        run_pace(replace(obs, slam=None), _small(1))
+    with pytest.raises(HCMInputError, match="intrinsics"):
+        run_pace(replace(obs, K=None), _small(1))
+    dead = replace(obs.tracks[0], keypoints_2d=obs.tracks[0].keypoints_2d * np.array([1.0, 1.0, 0.0]))
+    with pytest.raises(HCMInputError, match=f"track {dead.track_id} has no keypoint"):
+        run_pace(replace(obs, tracks=[dead] + obs.tracks[1:]), _small(1))
+
+
+def test_hcm_baseline_pace_reads_only_the_observations(tiny_obs, tmp_path):
+    from baselines.baseline_cli import main
+
+    obs_copy = tmp_path / "obs"
+    shutil.copytree(tiny_obs / "obs", obs_copy)
+    args = ["pace", "--obs", str(obs_copy), "--steps", "3", "--stages", "1,4", "--variants"]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    gt = tmp_path / "gt_moved"
+    shutil.copytree(tiny_obs / "gt", gt)
+    shutil.rmtree(tiny_obs / "gt")  # the dataset is gone: PACE must not need it
+    try:
+        assert main(args + ["--out", str(tmp_path / "b")]) == 0
+    finally:
+        shutil.copytree(gt, tiny_obs / "gt")
+    for sub in ["", "stage1", "stage4", "stages_2-4", "stages_3-4", "stage4_no_pcl"]:
+        a = (tmp_path / "a" / sub / "seq_00000.npz").read_bytes()
+        b = (tmp_path / "b" / sub / "seq_00000.npz").read_bytes()
+        assert a == b, sub
+    assert (tmp_path / "a" / "logs" / "seq_00000.json").is_file()
+    # The ablation rows on one leaderboard: each folder scored, its run record naming the row and stage.
+    from evaluation.cli import main as eval_main
+    from evaluation.leaderboard_cli import main as board_main
+
+    results = []
+    for sub in ["stage1", "stages_2-4", ""]:
+        out = tmp_path / f"results_{sub or 'pace'}.json"
+        assert eval_main([str(tmp_path / "a" / sub), "--out", str(out), "--bootstrap", "10", "--workers", "1"]) == 0
+        results.append(str(out))
+    assert board_main(results + ["--out", str(tmp_path / "board.md")]) == 0
+    board = (tmp_path / "board.md").read_text()
+    header = next(line for line in board.splitlines() if line.startswith("| method"))
+    assert header.startswith("| method | stage |")
+    rows = [line for line in board.splitlines() if line.startswith("| pace")]
+    assert {r.split("|")[2].strip() for r in rows} >= {"stage1", "stages_2-4", ""}
+
+
+def test_hcm_baseline_pace_bad_input_exits_2(tiny_obs, tmp_path, capsys):
+    from baselines.baseline_cli import main
+
+    obs_copy = tmp_path / "obs"
+    shutil.copytree(tiny_obs / "obs", obs_copy)
+    (obs_copy / "seq_00000" / "slam.npz").unlink()
+    assert main(["pace", "--obs", str(obs_copy), "--out", str(tmp_path / "p"), "--steps", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "slam" in err[0]
+    assert not (tmp_path / "p" / "seq_00000.npz").exists()
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"w_nope": 1}')
+    assert main(["pace", "--obs", str(tiny_obs / "obs"), "--out", str(tmp_path / "q"), "--config", str(bad)]) == 2
+    assert "w_nope" in capsys.readouterr().err
