@@ -5,8 +5,8 @@
 
 With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
 ``hcm-baseline pace --stages 1,2,3,4 --variants`` → ``hcm-eval`` of every folder, printed as the paper's
-ablation table (our numbers), then PACE's change against direct beside the targets of docs/pace.md, and
-the stage-order checks. Everything under ``--work`` is kept and a rerun resumes (the runner skips the
+ablation table (our numbers), then PACE's change against direct beside the targets (``TARGETS`` below,
+the paper's own changes, quoted in docs/pace.md), and the stage-order checks. Everything under ``--work`` is kept and a rerun resumes (the runner skips the
 sequences already written), so a long run can be stopped and continued.
 
 With ``--runtime``: PACE's wall time (all four stages) on fixture sequences (hcm.fixtures, simulated
@@ -75,7 +75,8 @@ def accuracy(args: argparse.Namespace) -> None:
             link.symlink_to((obs / n).resolve(), target_is_directory=True)
     t0 = time.perf_counter()
     run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True)
-    opts = PaceOptions(config=PaceConfig().with_steps(args.steps), write_stages=(1, 2, 3, 4), variants=True)
+    base = PaceConfig.from_file(args.config) if args.config else PaceConfig()
+    opts = PaceOptions(config=base.with_steps(args.steps), write_stages=(1, 2, 3, 4), variants=True)
     run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True)
     print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
     folders = {"direct": work / "direct", "stage4": work / "pace"}
@@ -122,20 +123,21 @@ def accuracy(args: argparse.Namespace) -> None:
     print("\nstage order (the paper's):\n")
     for text, ok in checks:
         print(f"- {text}: {'yes' if ok else 'NO'}")
-    if args.figures:
-        figures(args, names[0])
+    if args.figures:  # the sequence whose camera moves most: the stages show there
+        figures(args, max(names, key=lambda n: float(np.linalg.norm(np.diff(
+            ds.sequence(n, person_keys=("frames",)).camera.centers, axis=0), axis=1).sum())))
 
 
 def figures(args: argparse.Namespace, name: str) -> None:
-    """docs/img/pace_losses.png (every stage's loss curve of one sequence) and docs/img/pace_topdown.png
-    (camera and people seen from above: direct, then after each stage, each Sim(3)-aligned to the ground
-    truth on its camera as the evaluator's ATE does)."""
+    """``pace_losses.png`` (every stage's loss curve of one sequence) and ``pace_topdown.png`` (camera and
+    people seen from above: direct, then after each stage, each Sim(3)-aligned to the ground truth on its
+    camera centres and matched pelvis paths together) in ``--figures``."""
     import json
 
     import matplotlib
 
-    from evaluation.matching import match_tracks
-    from evaluation.metrics import ate_alignment
+    from evaluation.matching import match_tracks, shared_frames
+    from evaluation.metrics import fit_alignment
     from evaluation.plots import new_figure
     from hcm.conventions import ROOT_JOINT
     from hcm.io.atomic import atomic_open
@@ -145,13 +147,16 @@ def figures(args: argparse.Namespace, name: str) -> None:
     log = json.loads((args.work / "pace" / "logs" / f"{name}.json").read_text())
     fig = new_figure(figsize=(11, 3.2))
     axes = fig.subplots(1, 4)
+    from baselines.pace.config import TERMS
+
+    term_color = dict(zip(TERMS, matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]))
     for ax, st in zip(axes, log["stages"][:4]):
         steps = np.arange(len(st["total"]))
         ax.semilogy(steps, st["total"], "k-", lw=2, label="total (weighted)")
-        for term, vals in sorted(st["terms"].items()):
-            v = np.asarray(vals, float)
-            if np.all(v > 0):
-                ax.semilogy(steps, v, lw=1, label=term)
+        for term in TERMS:  # one colour per term in every panel
+            v = np.asarray(st["terms"].get(term, []), float)
+            if len(v) and np.all(v > 0):
+                ax.semilogy(steps, v, lw=1, color=term_color[term], label=term)
         ax.set_title(f"{st['name']} ({st['seconds']:.0f} s)")
         ax.set_xlabel("step")
         ax.grid(alpha=0.3)
@@ -173,15 +178,22 @@ def figures(args: argparse.Namespace, name: str) -> None:
     for ax, (label, folder) in zip(axes, panels):
         pred = read_prediction(folder / f"{name}.npz", n_frames=gt.n_frames)
         pc = pred.camera.centers
-        world = ate_alignment(pc, gt_c, with_scale=True)
+        pairs = match_tracks([t.frames for t in pred.tracks], [t.bbox for t in pred.tracks],
+                             [p.frames for p in gt.people], [p.bbox for p in gt.people]).pairs
+        person_of = {k: p for k, p, _ in pairs}
+        # One Sim(3) on the camera centres and the matched pelvis paths together: a camera that barely
+        # moves cannot fix the alignment alone.
+        src, dst = [pc], [gt_c]
+        for k, p in person_of.items():
+            _, it, ip = shared_frames(pred.tracks[k].frames, gt.people[p].frames)
+            src.append(pred.tracks[k].joints_world[it, ROOT_JOINT])
+            dst.append(gt.people[p].joints_world[ip, ROOT_JOINT])
+        world = fit_alignment(np.concatenate(src), np.concatenate(dst), with_scale=True)
         ax.plot(gt_c[:, 0], gt_c[:, 1], "k-", lw=2)
         ax.plot(*world.apply(pc)[:, :2].T, "k--", lw=1.2)
         for i, person in enumerate(gt.people):
             root = person.joints_world[:, ROOT_JOINT]
             ax.plot(root[:, 0], root[:, 1], "-", color=colors[i % len(colors)], lw=2)
-        pairs = match_tracks([t.frames for t in pred.tracks], [t.bbox for t in pred.tracks],
-                             [p.frames for p in gt.people], [p.bbox for p in gt.people]).pairs
-        person_of = {k: p for k, p, _ in pairs}
         for k, tr in enumerate(pred.tracks):
             root = world.apply(tr.joints_world[:, ROOT_JOINT])
             c = colors[person_of[k] % len(colors)] if k in person_of else "0.5"
@@ -190,7 +202,7 @@ def figures(args: argparse.Namespace, name: str) -> None:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("y (m); solid: ground truth, dashed: estimate")
-    fig.suptitle(f"{name} from above: camera (black) and people, each estimate Sim(3)-aligned on its camera")
+    fig.suptitle(f"{name} from above: camera (black) and people; each estimate Sim(3)-aligned on camera and people")
     fig.tight_layout()
     with atomic_open(out / "pace_topdown.png", "wb") as f:
         fig.savefig(f, format="png", dpi=90)
@@ -206,7 +218,8 @@ def runtime(args: argparse.Namespace) -> None:
     from hcm.fixtures import make_dataset
     from hcm.io.observations import read_observations
 
-    opts = PaceOptions(config=PaceConfig().with_steps(args.steps))
+    base = PaceConfig.from_file(args.config) if args.config else PaceConfig()
+    opts = PaceOptions(config=base.with_steps(args.steps))
     print(f"PACE runtime, all four stages of {args.steps} steps, {args.people} people, one process, "
           f"{torch.get_num_threads()} torch threads, device {args.device}\n")
     print("| frames | windows | seconds | seconds per step |")
@@ -243,6 +256,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
     ap.add_argument("--people", type=int, default=4)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--config", default=None, metavar="FILE.json", help="PACE config keys to override (docs/pace.md)")
     ap.add_argument("--figures", default=None, metavar="DIR",
                     help="also draw the loss curves and the top-down views of the first sequence into DIR")
     args = ap.parse_args()

@@ -62,6 +62,56 @@ def rot6d_to_matrix(d6: torch.Tensor) -> torch.Tensor:
     return torch.stack([b1, b2, b3], dim=-1)
 
 
+def matrix_to_quaternion_wxyz(R: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices ``(..., 3, 3)`` → unit quaternions ``(..., 4)`` (w, x, y, z): of the four
+    candidate solutions, per element the one with the largest divisor (stable at every angle)."""
+    m = _check_last(R, (3, 3), "rotation matrix")
+    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cands = torch.stack([
+        torch.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 0, 1] + m[..., 1, 0],
+                     m[..., 0, 2] + m[..., 2, 0]], -1),
+        torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2],
+                     m[..., 1, 2] + m[..., 2, 1]], -1),
+        torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1],
+                     1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1),
+    ], dim=-2)
+    diag = torch.stack([1 + tr, 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2],
+                        1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1)
+    best = torch.argmax(diag, dim=-1)
+    q = torch.gather(cands, -2, best[..., None, None].expand(best.shape + (1, 4)))[..., 0, :]
+    return q / torch.linalg.norm(q, dim=-1, keepdim=True)
+
+
+def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices ``(..., 3, 3)`` → axis-angle ``(..., 3)``, angle in [0, π] (through the quaternion,
+    as :func:`hcm.geometry.matrix_to_axis_angle`)."""
+    q = matrix_to_quaternion_wxyz(R)
+    q = torch.where(q[..., :1] < 0, -q, q)  # q and -q are one rotation: w >= 0 puts the angle in [0, π]
+    w, xyz = q[..., :1], q[..., 1:]
+    s = torch.linalg.norm(xyz, dim=-1, keepdim=True)
+    angle = 2.0 * torch.atan2(s, w)
+    small = s < 1e-8
+    factor = torch.where(small, 2.0 / w.clamp(min=1e-12), angle / torch.where(small, torch.ones_like(s), s))
+    return xyz * factor
+
+
+def rotation_vee(R: torch.Tensor) -> torch.Tensor:
+    """``(..., 3)`` axis × sin(angle) of rotations ``(..., 3, 3)``: the vector of their antisymmetric part."""
+    R = _check_last(R, (3, 3), "rotation matrix")
+    return 0.5 * torch.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], dim=-1)
+
+
+def geodesic_angle(R_a: torch.Tensor, R_b: torch.Tensor) -> torch.Tensor:
+    """Angle (rad) of ``R_aᵀ R_b`` for rotations ``(..., 3, 3)`` → ``(...)``, by atan2 of the sine and
+    cosine, so the gradient stays finite at 0."""
+    M = R_a.transpose(-1, -2) @ R_b
+    cos = (M[..., 0, 0] + M[..., 1, 1] + M[..., 2, 2] - 1.0) * 0.5
+    s = torch.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], -1)
+    sin = torch.sqrt((s * s).sum(-1) * 0.25 + 1e-12)
+    return torch.atan2(sin, cos)
+
+
 def _levels(parents: tuple[int, ...]) -> list[tuple[list[int], list[int]]]:
     """Depth levels of a tree: per level, its joints and each one's parent's position in the level before."""
     depth = [0] * len(parents)

@@ -157,31 +157,92 @@ def _small(steps: int = 12):
     return PaceOptions(config=PaceConfig().with_steps(steps), write_stages=(1, 2, 3, 4))
 
 
-def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
+def _model(obs, cfg=None):
     from baselines.pace.method import _prior
-    from baselines.pace.model import GROUP_PARAMS, PaceModel
+    from baselines.pace.model import PaceModel
     from baselines.pace.problem import build_problem
     from hcm.body import get_body_model
 
-    obs = _read(tiny_obs)
-    cfg = PaceConfig()
+    cfg = cfg or PaceConfig()
     prior = _prior(None, "cpu")
-    body = get_body_model("anny")
-    model = PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
-    for stage in cfg.stages:
-        free = model.vars.free(stage)
+    body = get_body_model("anny", dtype=torch.float32)
+    return PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
+
+
+def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
+    from baselines.pace.model import GROUP_PARAMS
+    from baselines.pace.optimize import run_stage
+
+    obs = _read(tiny_obs)
+    model = _model(obs)
+    for stage in model.config.stages:
+        model.vars.free(stage)
         total, vals, _ = model.energy(stage.terms)
         assert set(vals) == set(stage.terms)
         total.backward()
         names = {n for g in stage.variables for n in GROUP_PARAMS[g]}
         for name, p in model.vars.named_parameters():
-            if name in names:
+            if name in names:  # every freed variable feeds a term of its stage
                 assert p.grad is not None and bool(torch.isfinite(p.grad).all()), (stage.name, name)
-            else:
-                assert p.grad is None, (stage.name, name)
-        assert len(free) == len(names)
-        for p in model.vars.parameters():
+                assert float(p.grad.abs().max()) > 0, (stage.name, name)
             p.grad = None
+        # One optimiser step moves the stage's variables and leaves every other one as it was.
+        before = {k: v.detach().clone() for k, v in model.vars.named_parameters()}
+        run_stage(model, replace(stage, steps=1))
+        for name, p in model.vars.named_parameters():
+            moved = not torch.equal(p.detach(), before[name])
+            assert moved == (name in names), (stage.name, name, moved)
+
+
+def test_placement_recovers_scale_height_and_starts_exactly():
+    """The camera-frame pelvis carried into the world lands on the people's trajectories: with exact
+    inputs (a moving camera in SLAM units, two walkers) the fit gives back s, h0 and each start."""
+    from baselines.pace.problem import placement_rows, solve_placement
+    from hcm.geometry import axis_angle_to_matrix
+
+    rng = np.random.default_rng(0)
+    T, s_true, h0_true = 60, 7.5, 1.6
+    R0 = axis_angle_to_matrix(np.array([0.3, -0.2, 0.1]))
+    # World camera: centre walking along x at 1.6 m, slowly turning; SLAM = R0ᵀ (world − h0 e_z) / s.
+    C = np.stack([np.linspace(0, 3, T), np.zeros(T), np.full(T, h0_true)], 1)
+    R_wc = axis_angle_to_matrix(np.stack([np.zeros(T), np.zeros(T), np.linspace(0, 0.5, T)], 1)) @ \
+        axis_angle_to_matrix(np.array([-np.pi / 2, 0, 0]))
+    R_slam = R0.T @ R_wc
+    t_slam = (C - [0, 0, h0_true]) @ R0 / s_true
+    rows_A, rows_b, starts = [], [], []
+    for k in range(2):
+        start = rng.uniform(-2, 2, 2) + [0, 6]
+        P = np.stack([start[0] + 0.04 * np.arange(T) * (k + 1), start[1] + 0.01 * np.arange(T), 0.9 + 0.02 * np.sin(np.arange(T))], 1)
+        c = np.einsum("tji,tj->ti", R_wc, P - C)                            # camera-frame pelvis
+        A, b = placement_rows(P[:, :2] - start, P[:, 2], c, R_slam, t_slam, R0, k, 2)
+        rows_A.append(A)
+        rows_b.append(b)
+        starts.append(start)
+    s, h0, fitted, info = solve_placement(rows_A, rows_b, 2, None)
+    assert s == pytest.approx(s_true, rel=1e-3)
+    assert h0 == pytest.approx(h0_true, abs=2e-3)
+    np.testing.assert_allclose(fitted, np.array(starts), atol=1e-2)
+    assert info["fit_residual_median_m"] < 1e-3
+
+
+def test_heading_round_trip_keeps_each_window_facing(tiny_obs):
+    from baselines.prior.data import heading_yaw, rest_axes
+
+    model = _model(_read(tiny_obs))
+    forward, _ = rest_axes(model.prior.rest_joints)
+    with torch.no_grad():
+        root = model.decoded(cache=False)["root"][:, 0].double()
+    yaw = heading_yaw(root, rest_forward=torch.as_tensor(forward, dtype=torch.float64))
+    d = torch.remainder(yaw - model.problem.yaw0.double() + np.pi, 2 * np.pi) - np.pi
+    assert float(d.abs().max()) < np.radians(10), np.degrees(d.numpy())
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_pace_runs_on_cuda(tiny_obs):
+    from baselines.pace.method import PaceOptions, run_pace
+
+    res = run_pace(_read(tiny_obs), PaceOptions(config=PaceConfig().with_steps(2)), device="cuda")
+    assert all(np.isfinite(t.joints_world).all() for t in res.prediction.tracks)
 
 
 def test_every_stage_lowers_the_loss_and_pace_beats_direct(tiny_obs, tmp_path):
@@ -220,7 +281,14 @@ def test_pace_is_deterministic_and_branches_the_variants(tiny_obs):
         assert np.array_equal(pa.R_cw, pb.R_cw) and np.array_equal(pa.t_cw, pb.t_cw)
         for ta, tb in zip(pa.tracks, pb.tracks):
             assert np.array_equal(ta.joints_world, tb.joints_world)
-    # Variants start where their base stage ended, so they differ from the main solution.
+    # Variants start where their base stage ended: stage 4 without E_PCL starts from stage 3's end,
+    # as stage 4 does, so its first energy is stage 4's less the weighted E_PCL.
+    st = {s["name"]: s for s in a.log["stages"]}
+    w_pcl = opts.config.w_pcl
+    assert st["stage4_no_pcl"]["total"][0] == pytest.approx(st["stage4"]["total"][0] - w_pcl * st["stage4"]["terms"]["pcl"][0],
+                                                            rel=1e-5)
+    assert st["stages_3-4"]["terms"]["2d"][0] == pytest.approx(st["stage3"]["terms"]["2d"][0], rel=1e-6)
+    assert st["stages_2-4"]["terms"]["2d"][0] == pytest.approx(st["stage2"]["terms"]["2d"][0], rel=1e-6)
     assert not np.array_equal(a.extra["stage4_no_pcl"].t_cw, a.prediction.t_cw)
     assert [s.get("from") for s in a.log["stages"][4:]] == ["stage1", "stage2", "stage3"]
 

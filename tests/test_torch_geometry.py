@@ -96,3 +96,34 @@ def test_bad_shapes_raise_with_shape():
         tg.forward_kinematics(torch.zeros(24, 3), torch.eye(3).expand(4, 3, 3), torch.eye(3).expand(4, 22, 3, 3), torch.zeros(4, 3))
     with pytest.raises(ValueError, match=r"\(5, 4\)"):
         tg.axis_angle_to_matrix(torch.zeros(5, 4))
+
+
+def test_matrix_to_axis_angle_matches_numpy_at_every_angle():
+    from hcm.geometry import matrix_to_axis_angle as np_matrix_to_axis_angle
+    from hcm.torch_geometry import axis_angle_to_matrix, matrix_to_axis_angle
+
+    rng = np.random.default_rng(3)
+    aa = rng.normal(size=(500, 3)) * 1.5
+    aa[0] = 0.0
+    aa[1] = [np.pi, 0.0, 0.0]          # the half turn, where w = 0
+    aa[2] = [1e-9, 0.0, 0.0]           # the small-angle branch
+    R = axis_angle_to_matrix(torch.tensor(aa))
+    got = matrix_to_axis_angle(R)
+    np.testing.assert_allclose(got.numpy(), np_matrix_to_axis_angle(R.numpy()), atol=1e-12)
+    np.testing.assert_allclose(axis_angle_to_matrix(got).numpy(), R.numpy(), atol=1e-12)
+
+
+def test_geodesic_angle_and_rotation_vee():
+    from hcm.torch_geometry import axis_angle_to_matrix, geodesic_angle, rotation_vee
+
+    aa = torch.tensor([[0.3, -0.2, 0.5], [0.0, 0.0, 0.0], [2.0, 0.0, 0.0]], dtype=torch.float64)
+    R = axis_angle_to_matrix(aa)
+    eye = torch.eye(3, dtype=torch.float64).expand_as(R)
+    # 1e-6 rad at the identity: the epsilon under the square root that keeps the gradient finite there
+    np.testing.assert_allclose(geodesic_angle(eye, R).numpy(), torch.linalg.norm(aa, dim=-1).numpy(), atol=2e-6)
+    theta = torch.linalg.norm(aa, dim=-1, keepdim=True)
+    axis = torch.where(theta > 0, aa / theta.clamp(min=1e-12), torch.zeros_like(aa))
+    np.testing.assert_allclose(rotation_vee(R).numpy(), (axis * torch.sin(theta)).numpy(), atol=1e-12)
+    x = aa.clone().requires_grad_(True)
+    geodesic_angle(eye, axis_angle_to_matrix(x)).sum().backward()
+    assert bool(torch.isfinite(x.grad).all())

@@ -1,9 +1,9 @@
 """Every number PACE uses: weights, step counts, learning rates and the stage plan, in one dataclass.
 
-The defaults are the paper's appendix table (Table 6 of PACE, 3DV 2024): Adam, 500 steps a stage,
-lr 0.01 (stage 4: 0.001), λ_2D 0.001 (Geman-McClure, σ = 100 px, weighted by confidence), λ_β 1,
-λ_contact 100, λ_height 10, λ_VAE 0.1, λ_consist 1, λ_smooth 1, λ_pose 1, λ_PCL 1e-4. The numbers the
-paper leaves open are ours and say so in their comments (docs/pace.md lists them).
+The defaults are the paper's appendix table (PACE, 3DV 2024): Adam, 500 steps a stage, lr 0.01
+(stage 4: 0.001), λ_2D 0.001 (Geman-McClure, weighted by confidence), λ_β 1, λ_contact 100,
+λ_height 10, λ_VAE 0.1, λ_consist 1, λ_smooth 1, λ_pose 1, λ_PCL 1e-4. The numbers the paper leaves
+open are ours and say so in their comments (docs/pace.md lists them), σ = 100 px among them.
 
 A config is written into every prediction's record and read back from ``--config FILE.json`` (any
 subset of the keys; unknown keys are refused).
@@ -86,8 +86,11 @@ class PaceConfig:
     w_contact: float = 100.0
     w_height: float = 10.0
     w_pcl: float = 1e-4
-    w_cam_smooth: float = 1.0   # ours: the paper names E^c_smooth but gives it no λ; λ_smooth is used
-    # Robust reprojection (the paper: Geman-McClure with σ = 100 px).
+    # Ours: the paper names E^c_smooth but gives it no λ. Its terms are squared metres (radians) per
+    # frame², a thousandth of a pixel's worth, so λ_smooth = 1 leaves the per-frame corrections free to
+    # follow the points' pixel noise; 1000 keeps the camera as smooth as the SLAM's (docs/pace.md).
+    w_cam_smooth: float = 1000.0
+    # Robust reprojection: Geman-McClure (the paper's) with σ = 100 px (ours; the paper gives no σ).
     sigma_px: float = 100.0
     # E_height: an in-contact joint may be this far from the ground (m; ours, the paper names δ only).
     contact_delta: float = 0.1

@@ -90,6 +90,10 @@ class PaceModel(nn.Module):
         self._track_of_window = p.lay.track.to(p.K.device)
         self._contact = list(CONTACT_JOINTS)
 
+    def reset_cache(self) -> None:
+        """Forget the cached prior output (a new stage may free the latents)."""
+        self._decoded = None
+
     # ---- pieces ---------------------------------------------------------------------------------
     def camera(self) -> tuple[Tensor, Tensor]:
         """Camera-to-world ``R_wc (T, 3, 3)``, ``t_wc (T, 3)`` of the current variables."""
@@ -107,16 +111,19 @@ class PaceModel(nn.Module):
         return pts + torch.stack([torch.zeros_like(v.h0), torch.zeros_like(v.h0), v.h0], -1)
 
     def decoded(self, *, cache: bool) -> dict[str, Tensor]:
-        """The decoder's windows (canonical root, local rotations, contacts), cached while neither latent
-        is optimised (stage 1)."""
+        """The prior's windows: the decoder's canonical root, local rotations and contacts, the root in the
+        world (turned by each window's heading), and the translation network's stitched velocity and
+        height. Cached while neither the latents nor the headings are optimised (stage 1)."""
         if cache and self._decoded is not None:
             return self._decoded
-        v = self.vars
-        dev = self.prior.device
-        zr, zl = v.z_root, v.z_local
-        out = self.prior.decode(zr.to(dev, torch.float32), zl.to(dev, torch.float32))
-        dt = self.problem.K.dtype
-        out = {k: t.to(self.problem.K.device, dt) for k, t in out.items()}
+        p, v = self.problem, self.vars
+        dev, dt = self.prior.device, p.K.dtype
+        out = self.prior.decode(v.z_root.to(dev, torch.float32), v.z_local.to(dev, torch.float32))
+        out = {k: t.to(p.K.device, dt) for k, t in out.items()}
+        out["root"] = rot_z(v.yaw)[:, None] @ out["root_orient"]               # (N, W, 3, 3) world
+        tr = self.prior.translate(out["root"].to(dev, torch.float32), out["local_rot"].to(dev, torch.float32))
+        out["velocity"] = stitch(tr["velocity"].to(p.K.device, dt), p.lay)    # (F, 3)
+        out["height"] = stitch(tr["height"].to(p.K.device, dt), p.lay)        # (F,)
         self._decoded = {k: t.detach() for k, t in out.items()} if cache else None
         return out
 
@@ -125,13 +132,10 @@ class PaceModel(nn.Module):
         p, v = self.problem, self.vars
         lay = p.lay
         dec = self.decoded(cache=cache_decoder)
-        root = rot_z(v.yaw)[:, None] @ dec["root_orient"]                   # (N, W, 3, 3) world
-        local = dec["local_rot"]
-        dev = self.prior.device
-        tr = self.prior.translate(root.to(dev, torch.float32), local.to(dev, torch.float32))
-        vel = stitch(tr["velocity"].to(p.K.device, p.K.dtype), lay)         # (F, 3)
-        height = stitch(tr["height"].to(p.K.device, p.K.dtype), lay)        # (F,)
-        beta = v.beta.clamp(0.0, 1.0)
+        root, local, vel, height = dec["root"], dec["local_rot"], dec["velocity"], dec["height"]
+        # β stays in [0, 1] by projection after each step (optimize.run_stage), not by a clamp here,
+        # which would zero its gradient for good once a step overshoots.
+        beta = v.beta
         rest = self.body.rest_joints_torch(beta.to(self.body.dtype), validate=False).to(p.K.dtype)  # (K, 24, 3)
         ratio = leg_length(rest) / self._leg_prior                          # (K,)
         r_flat = ratio[p.flat_track]

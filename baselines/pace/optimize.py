@@ -41,8 +41,8 @@ def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = Non
     has ``steps + 1`` points and its ends are the stage's start and end.
     """
     params = model.vars.free(stage)
-    cache = not ({"root", "local"} & set(stage.variables))
-    model._decoded = None
+    cache = not ({"root", "local"} & set(stage.variables))  # the prior's output is fixed in this stage
+    model.reset_cache()
     res = StageResult(stage.name, stage.steps, 0.0)
     t0 = time.perf_counter()
     opt = torch.optim.Adam(params, lr=stage.lr) if params and stage.steps else None
@@ -58,6 +58,8 @@ def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = Non
         record(total, vals)
         total.backward()
         opt.step()
+        with torch.no_grad():  # the phenotype's range, by projection
+            model.vars.beta.clamp_(0.0, 1.0)
         if progress is not None:
             progress(stage.name, step + 1, stage.steps, res.total[-1])
     with torch.no_grad():

@@ -154,7 +154,31 @@ def ground_height_slam(points: np.ndarray, R0: np.ndarray) -> float | None:
     return float(-np.percentile(below, 10))
 
 
-def _solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_tracks: int,
+def placement_rows(Q: np.ndarray, Z: np.ndarray, pelvis_cam: np.ndarray, R_slam: np.ndarray, t_slam: np.ndarray,
+                   R0: np.ndarray, track: int, n_tracks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``A x = b`` of one track for ``x = [s, h0, start_1 (2), …, start_K (2)]``: at each observed
+    frame, the camera-frame pelvis carried into the world, ``R0 (R_t c + s T_t) + h0 e_z``, equals the
+    trajectory's pelvis ``(start + Q, Z)``.
+
+    Shapes: ``Q (n, 2)`` horizontal displacement from the track's first frame, ``Z (n,)`` pelvis height,
+    ``pelvis_cam (n, 3)``, ``R_slam (n, 3, 3)``, ``t_slam (n, 3)`` (camera-to-world, SLAM frame), ``R0 (3, 3)``.
+    """
+    a = np.einsum("ij,tjk,tk->ti", R0, R_slam, pelvis_cam)                 # R0 R_t c
+    ts = t_slam @ R0.T                                                      # R0 T_t
+    n = len(Q)
+    A = np.zeros((3 * n, 2 + 2 * n_tracks))
+    A[0::3, 0], A[1::3, 0], A[2::3, 0] = ts[:, 0], ts[:, 1], ts[:, 2]
+    A[2::3, 1] = 1.0
+    A[0::3, 2 + 2 * track] = -1.0
+    A[1::3, 3 + 2 * track] = -1.0
+    b = np.zeros(3 * n)
+    b[0::3] = Q[:, 0] - a[:, 0]
+    b[1::3] = Q[:, 1] - a[:, 1]
+    b[2::3] = Z - a[:, 2]
+    return A, b
+
+
+def solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_tracks: int,
                      ground_slam: float | None) -> tuple[float, float, np.ndarray, dict]:
     """Least squares for ``x = [s, h0, start_1 (2), …, start_K (2)]`` with Huber reweighting (0.5 m).
 
@@ -171,7 +195,7 @@ def _solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_track
         pull[0, 0], pull[0, 1] = ground_slam, -1.0
         target = 0.0
     else:
-        pull[0, 0] = 0.05 * np.sqrt(len(A) / 3.0)
+        pull[0, 0] = 1e-3 * np.sqrt(len(A) / 3.0)  # a thousandth of the frames' weight: no bias where they speak
         target = pull[0, 0]
     A_all = np.concatenate([A, pull])
     b_all = np.concatenate([b, [target]])
@@ -181,14 +205,20 @@ def _solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_track
         r = np.abs(A_all @ x - b_all)
         w = np.sqrt(np.where(r <= 0.5, 1.0, 0.5 / np.maximum(r, 1e-12)))
         w[-1] = 1.0
+    if not x[0] > 1e-6:  # a zero or negative scale is meaningless: keep the SLAM's and fit the rest to it
+        keep = np.arange(1, n)
+        x_rest, *_ = np.linalg.lstsq(A[:, keep] * w[:-1, None], (b - A[:, 0]) * w[:-1], rcond=None)
+        fallback = f"fitted s = {x[0]:.4g} <= 0; s = 1 kept"
+        x = np.concatenate([[1.0], x_rest])
+    else:
+        fallback = None
     s = float(x[0])
     resid = A @ x - b
     info = {"fit_rows": int(len(A)), "fit_residual_median_m": float(np.median(np.abs(resid))),
             "ground_height_slam": ground_slam,
             "camera_motion_slam": float(np.linalg.norm(A[:, 0]))}
-    if not s > 1e-6:  # a negative or zero scale: the fit is meaningless, keep the SLAM's
-        info["scale_fallback"] = f"fitted s = {s:.4g} <= 0; s = 1 kept"
-        s = 1.0
+    if fallback:
+        info["scale_fallback"] = fallback
     return s, float(x[1]), x[2:].reshape(n_tracks, 2), info
 
 
@@ -277,23 +307,11 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         Z = ratio[k] * (rest0_prior_z + height[sl])
         rel = tr.frames - tr.frames[0]
         c = pelvis_cam[k] + rest_tracks[k, 0].numpy()                       # (Tk, 3) camera-frame pelvis
-        Rc_world = np.einsum("ij,tjk->tik", R0, R_s[tr.frames])
-        a = np.einsum("tij,tj->ti", Rc_world, c)                            # R0 R_t c
-        ts = t_s[tr.frames] @ R0.T                                          # R0 t_t
-        n = len(rel)
-        A = np.zeros((3 * n, 2 + 2 * len(tracks)))
-        A[0::3, 0], A[1::3, 0], A[2::3, 0] = ts[:, 0], ts[:, 1], ts[:, 2]
-        A[2::3, 1] = 1.0
-        A[0::3, 2 + 2 * k] = -1.0
-        A[1::3, 3 + 2 * k] = -1.0
-        bvec = np.zeros(3 * n)
-        bvec[0::3] = Q[rel, 0] - a[:, 0]
-        bvec[1::3] = Q[rel, 1] - a[:, 1]
-        bvec[2::3] = Z[rel] - a[:, 2]
+        A, bvec = placement_rows(Q[rel], Z[rel], c, R_s[tr.frames], t_s[tr.frames], R0, k, len(tracks))
         rows_A.append(A)
         rows_b.append(bvec)
     pts = np.asarray(slam.points, np.float64).reshape(-1, 3)
-    s, h0, starts, fit_info = _solve_placement(rows_A, rows_b, len(tracks), ground_height_slam(pts, R0))
+    s, h0, starts, fit_info = solve_placement(rows_A, rows_b, len(tracks), ground_height_slam(pts, R0))
 
     # E_PCL observations: outside every observed person box of their frame.
     po = np.asarray(slam.point_obs, np.float64).reshape(-1, 4)

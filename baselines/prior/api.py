@@ -23,13 +23,13 @@ from torch import Tensor
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import file_sha256
 
+from .data import WINDOW
 from .vae import MotionVAE, frame_times
 
 #: The shipped weights and their record.
 SHIPPED = Path(__file__).resolve().parent / "weights" / "prior.pt"
 WEIGHTS_FORMAT = "hcm-motion-prior"
 WEIGHTS_VERSION = 1
-WINDOW = 128
 _KEYS = ("format", "version", "vae_config", "translation_config", "vae", "translation", "train_config",
          "data_version", "rest_joints")
 

@@ -26,13 +26,10 @@ from hcm.errors import HCMInputError
 from hcm.motion.core import Motion
 from hcm.torch_geometry import forward_kinematics
 
+from .vae import frame_times
+
 #: Windows per batch in the functions below (bounds memory; results do not depend on it).
 BATCH = 64
-
-
-def frame_times(window: int, *, device=None, dtype=torch.float32) -> Tensor:
-    """``(window,)`` decode times of a window's frames: frame i at ``i / (window - 1)``."""
-    return torch.linspace(0.0, 1.0, window, device=device, dtype=dtype)
 
 
 def _device(prior) -> torch.device:

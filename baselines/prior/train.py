@@ -38,7 +38,7 @@ from torch import Tensor
 from hcm.errors import HCMInputError
 from hcm.io.atomic import atomic_open, file_sha256, write_json
 from hcm.motion.core import split_of
-from hcm.torch_geometry import forward_kinematics
+from hcm.torch_geometry import forward_kinematics, geodesic_angle
 
 from .api import WEIGHTS_FORMAT, WEIGHTS_VERSION
 from .data import (
@@ -196,13 +196,8 @@ def assert_train_only(ws: WindowSet) -> None:
 
 # ---------------------------------------------------------------- losses
 
-def geodesic(R_pred: Tensor, R_gt: Tensor) -> Tensor:
-    """Angle (rad) of ``R_predᵀ R_gt`` ``(..., 3, 3)`` → ``(...)``, by atan2 (finite gradients at 0)."""
-    M = R_pred.transpose(-1, -2) @ R_gt
-    cos = (M[..., 0, 0] + M[..., 1, 1] + M[..., 2, 2] - 1.0) * 0.5
-    s = torch.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], -1)
-    sin = torch.sqrt((s * s).sum(-1) * 0.25 + 1e-12)
-    return torch.atan2(sin, cos)
+#: The rotation error of the losses (hcm.torch_geometry holds every rotation helper).
+geodesic = geodesic_angle
 
 
 def kl_term(lat: dict[str, Tensor]) -> Tensor:

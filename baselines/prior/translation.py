@@ -35,7 +35,7 @@ from baselines.prior.data import (
     rot_z,
 )
 from hcm.conventions import NUM_BODY_JOINTS, NUM_JOINTS
-from hcm.torch_geometry import forward_kinematics, matrix_to_rot6d
+from hcm.torch_geometry import forward_kinematics, matrix_to_rot6d, rotation_vee
 
 #: Features per frame: root tilt (6D, heading removed), local rotations (23 x 6D), root angular
 #: velocity (3), local angular velocities (23 x 3), root-relative joints 1..23 (23 x 3) and their
@@ -55,12 +55,6 @@ MIN_WALK = 0.5
 def _next(x: Tensor) -> Tensor:
     """``x`` shifted one frame back along dim 1 (the last frame repeated): ``x[:, t + 1]``."""
     return torch.cat([x[:, 1:], x[:, -1:]], dim=1)
-
-
-def _vee_antisym(R: Tensor) -> Tensor:
-    """``(..., 3)`` axis × sin(angle) of rotations ``(..., 3, 3)`` (their antisymmetric part)."""
-    return 0.5 * torch.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                              R[..., 1, 0] - R[..., 0, 1]], dim=-1)
 
 
 def _repeat_last_diff(d: Tensor) -> Tensor:
@@ -114,9 +108,9 @@ def local_motion_features(root_orient: Tensor, local_rot: Tensor, rest_joints: T
     Ht = H.transpose(-1, -2)
     tilt = Ht @ root_orient  # (N, W, 3, 3): the root with its heading removed
     # Root angular velocity (world) expressed in the heading frame; local ones in the parent frame.
-    w_root = _vee_antisym(_next(root_orient) @ root_orient.transpose(-1, -2))
+    w_root = rotation_vee(_next(root_orient) @ root_orient.transpose(-1, -2))
     w_root = (Ht @ w_root[..., None])[..., 0] * fps
-    w_local = _vee_antisym(local_rot.transpose(-1, -2) @ _next(local_rot)) * fps
+    w_local = rotation_vee(local_rot.transpose(-1, -2) @ _next(local_rot)) * fps
     # Joints relative to the pelvis in the heading frame (pelvis at the origin).
     joints, _ = forward_kinematics(rest, tilt, local_rot, -rest[0].expand(N, W, 3))
     rel = joints[:, :, 1:]

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hcm.errors import HCMInputError
-from hcm.io.scene import check_points
+from hcm.io.scene import check_points, check_xy
 
 OBSTACLE_SHAPES = ("box", "cylinder", "sphere")
 
@@ -31,13 +31,6 @@ def _f(x) -> float:
 
 def _fl(xs) -> list[float]:
     return [float(v) for v in xs]
-
-
-def _check_xy(xy, name: str = "xy") -> np.ndarray:
-    a = np.asarray(xy, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise HCMInputError(f"{name}: expected an array of shape (N, 2), got shape {a.shape}")
-    return a
 
 
 # --------------------------------------------------------------------------------------------- terrain
@@ -72,7 +65,7 @@ class Terrain:
 
     def height(self, xy) -> np.ndarray:
         """Heights ``(N,)`` at ``xy (N, 2)``."""
-        xy = _check_xy(xy)
+        xy = check_xy(xy)
         z = self.base + self.grade[0] * xy[:, 0] + self.grade[1] * xy[:, 1]
         for w in self.waves:
             z = z + w.amplitude * np.sin(w.kx * xy[:, 0] + w.ky * xy[:, 1] + w.phase)
@@ -80,7 +73,7 @@ class Terrain:
 
     def gradient(self, xy) -> np.ndarray:
         """Gradient ``(N, 2)`` (dz/dx, dz/dy) at ``xy (N, 2)``."""
-        xy = _check_xy(xy)
+        xy = check_xy(xy)
         g = np.tile(np.asarray(self.grade, dtype=np.float64), (len(xy), 1))
         for w in self.waves:
             c = w.amplitude * np.cos(w.kx * xy[:, 0] + w.ky * xy[:, 1] + w.phase)
@@ -292,7 +285,7 @@ class NavGrid:
         return np.clip(i, 0, ny - 1), np.clip(j, 0, nx - 1), ok
 
     def contains(self, xy) -> np.ndarray:
-        xy = _check_xy(xy)
+        xy = check_xy(xy)
         i, j, ok = self.index(xy)
         return ok & self.cells[i, j]
 
@@ -361,7 +354,7 @@ class Scene:
         bilinear in the cell-centre distance transform; used as a penalty by placement."""
         from generator.scenes.navigation import margin_field
 
-        return margin_field(self)(_check_xy(xy))
+        return margin_field(self)(check_xy(xy))
 
     def to_dict(self) -> dict:
         return {"id": self.id, "family": self.family, "extent": _fl(self.extent), "terrain": self.terrain.to_dict(),

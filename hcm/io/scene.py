@@ -45,10 +45,11 @@ SAMPLE_SPACING = 0.05
 MAX_SAMPLES = 3_000_000
 
 
-def _xy(xy) -> np.ndarray:
+def check_xy(xy, name: str = "xy") -> np.ndarray:
+    """Query positions on the ground as a float64 ``(N, 2)`` array, or one line saying what was wrong."""
     a = np.asarray(xy, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 2:
-        raise HCMInputError(f"xy: expected an array of shape (N, 2), got shape {a.shape}")
+        raise HCMInputError(f"{name}: expected an array of shape (N, 2), got shape {a.shape}")
     return a
 
 
@@ -358,7 +359,7 @@ class StaticScene:
 
     def terrain_height(self, xy) -> np.ndarray:
         """Ground height ``(N,)`` at ``xy (N, 2)``."""
-        return self.terrain.height(_xy(xy))
+        return self.terrain.height(check_xy(xy))
 
     def obstacle_distance(self, points) -> np.ndarray:
         """Signed distance ``(N,)`` from ``points (N, 3)`` to the nearest obstacle (exact for primitives,
@@ -371,7 +372,7 @@ class StaticScene:
 
     def is_navigable(self, xy) -> np.ndarray:
         """``(N,)`` bool: ``xy (N, 2)`` lies in a navigable cell."""
-        return self.navigable.contains(_xy(xy))
+        return self.navigable.contains(check_xy(xy))
 
     def __repr__(self) -> str:
         return (f"StaticScene({self.id!r}, terrain={type(self.terrain).__name__}, {len(self.primitives)} primitives, "
