@@ -1,6 +1,6 @@
 """PACE against the direct baseline on one dataset, its ablation rows, and its runtime curve.
 
-    python benchmarks/pace.py DATASET --work DIR [--noise paper] [--seed 0] [--steps 500] [--sequences N]
+    python benchmarks/pace.py DATASET --work DIR [--noise paper|zero] [--seed 0] [--steps 500] [--sequences N]
     python benchmarks/pace.py --runtime [--frames 250 500 1000 2000] [--people 4] [--steps 500]
 
 With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
@@ -65,7 +65,11 @@ def accuracy(args: argparse.Namespace) -> None:
     obs = work / f"obs_{args.noise}"
     todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
     if todo:
-        perceive_dataset(args.dataset, obs, noise=args.noise, seed=args.seed, sequences=todo)
+        # "zero": perfect detections and a drift-free SLAM that keeps only its unknown scale (a diagnosis)
+        from baselines.perception.noise import PRESETS
+
+        noise = PRESETS["paper"].scaled("zero", 0.0) if args.noise == "zero" else args.noise
+        perceive_dataset(args.dataset, obs, noise=noise, seed=args.seed, sequences=todo)
     # Only the chosen sequences are run: a folder of links keeps the runner to them.
     sub = work / f"obs_{args.noise}_{len(names)}"
     sub.mkdir(parents=True, exist_ok=True)
@@ -248,7 +252,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path, nargs="?")
     ap.add_argument("--work", type=Path, help="observations and predictions (kept; a rerun resumes)")
-    ap.add_argument("--noise", default="paper")
+    ap.add_argument("--noise", default="paper", help="low, paper, high, or zero (perfect detections, a drift-free "
+                                                     "SLAM with its unknown scale: a diagnosis)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=500, help="steps of every stage (the paper: 500)")
     ap.add_argument("--sequences", type=int, default=None, help="only the first N sequences")
