@@ -241,3 +241,20 @@ def test_unreadable_npz(tmp_path):
         load_npz(tmp_path / "broken.npz")
     with pytest.raises(FormatError, match="expected an existing .npz file, got no such file"):
         load_npz(tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize("umask, expected", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_atomic_writes_honour_the_umask(tmp_path, umask, expected):
+    import os
+    import stat
+
+    from hcm.io.atomic import write_json, write_npz
+
+    before = os.umask(umask)
+    try:
+        write_json(tmp_path / "a.json", {"x": 1})
+        write_npz(tmp_path / "b.npz", {"x": np.zeros(2)})
+    finally:
+        os.umask(before)
+    for name in ("a.json", "b.npz"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == expected, name
