@@ -396,18 +396,18 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
             if workers == 1 or len(todo) <= 1:
                 previous = _set_threads(threads)
                 inner = bar.add_task("", total=1, visible=False) if bar is not None else None
+                current = [""]
 
                 def report(part: str, step: int, steps: int, value: float) -> None:
                     bar.update(inner, description=f"  {current[0]} {part} loss {value:.4g}", completed=step,
                                total=steps, visible=True)
 
-                current = [""]
+                # In this process the method may report its inner progress on the bar (not through a pool).
+                local_ctx = replace(ctx, progress=report) if bar is not None else ctx
                 try:
                     for name in todo:
                         current[0] = name
-                        method_, options_, seq_dir, _ = jobs[name]
-                        job = (method_, options_, seq_dir, replace(ctx, progress=report if bar is not None else None))
-                        finished(name, _compute(job))
+                        finished(name, _compute(jobs[name][:3] + (local_ctx,)))
                     if bar is not None:
                         bar.update(inner, visible=False)
                 finally:

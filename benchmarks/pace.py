@@ -91,6 +91,11 @@ def accuracy(args: argparse.Namespace) -> None:
     frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in names)
     print(f"\ndataset {args.dataset}: {len(names)} of {len(ds.sequence_names)} sequences, {frames} frames; "
           f"noise {args.noise}, seed {args.seed}, {args.steps} steps a stage\n")
+    for n in names:  # what ATE-S (mm, no scale) is measured against
+        seq = ds.sequence(n, person_keys=("frames",))
+        path = float(np.linalg.norm(np.diff(seq.camera.centers, axis=0), axis=1).sum())
+        print(f"{n}: camera {seq.meta['camera']['heuristic']}, path {path:.2f} m, {len(seq.people)} people")
+    print()
     print("| method | " + " | ".join(COLUMNS) + " |")
     print("|---|" + "---|" * len(COLUMNS))
     for r in ROWS:

@@ -26,9 +26,9 @@ from torch import Tensor, nn
 
 from baselines.pace import losses
 from baselines.pace.config import PaceConfig, Stage
-from baselines.pace.problem import CONTACT_JOINTS, PaceProblem, leg_length
+from baselines.pace.problem import PaceProblem, leg_length
 from baselines.prior.api import MotionPrior
-from baselines.prior.data import rot_z
+from baselines.prior.data import CONTACT_JOINTS, rot_z
 from baselines.prior.windows import cut, stitch
 from hcm.torch_geometry import axis_angle_to_matrix, forward_kinematics
 
@@ -87,8 +87,8 @@ class PaceModel(nn.Module):
         p = problem
         self._rest_prior = prior.rest_joints.to(device=p.K.device, dtype=p.K.dtype)
         self._leg_prior = leg_length(self._rest_prior)
-        self._track_of_window = p.lay.track.to(p.K.device)
         self._contact = list(CONTACT_JOINTS)
+        self._cam_frames = torch.ones(max(p.n_frames - 2, 0), dtype=torch.bool, device=p.K.device)
 
     def reset_cache(self) -> None:
         """Forget the cached prior output (a new stage may free the latents)."""
@@ -144,7 +144,7 @@ class PaceModel(nn.Module):
         xy = excl - excl[lay.offsets][p.flat_track] + v.start[p.flat_track]
         z = r_flat * (self._rest_prior[0, 2] + height)
         pelvis = torch.cat([xy, z[:, None]], -1)                             # (F, 3)
-        rest_w = rest[self._track_of_window]                                 # (N, 24, 3)
+        rest_w = rest[lay.track]                                 # (N, 24, 3)
         transl = cut(pelvis, lay) - rest_w[:, None, 0]                       # (N, W, 3)
         joints_w, _ = forward_kinematics(rest_w[:, None], root, local, transl)  # (N, W, 24, 3)
         joints = stitch(joints_w, lay)                                        # (F, 24, 3)
@@ -191,7 +191,6 @@ class PaceModel(nn.Module):
             else:
                 vals["pcl"] = t_wc.new_zeros(())
         if "cam_smooth" in terms:
-            ok = torch.ones(max(p.n_frames - 2, 0), dtype=torch.bool, device=t_wc.device)
-            vals["cam_smooth"] = losses.smoothness(t_wc, ok) + losses.smoothness(v.dr, ok)
+            vals["cam_smooth"] = losses.smoothness(t_wc, self._cam_frames) + losses.smoothness(v.dr, self._cam_frames)
         total = sum(cfg.weight(k) * val for k, val in vals.items())
         return total, vals, {**m, "R_wc": R_wc, "t_wc": t_wc}

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -100,7 +99,7 @@ def snapshot(model: PaceModel, obs_tracks) -> SequencePrediction:
 
 def state(model: PaceModel) -> dict[str, torch.Tensor]:
     """A copy of the variables (to branch the ablation variants from)."""
-    return copy.deepcopy({k: v.detach().clone() for k, v in model.vars.state_dict().items()})
+    return {k: v.detach().clone() for k, v in model.vars.state_dict().items()}
 
 
 def restore(model: PaceModel, saved: dict[str, torch.Tensor]) -> None:

@@ -32,8 +32,8 @@ import torch
 from torch import Tensor
 
 from baselines.prior.api import MotionPrior
-from baselines.prior.data import CONTACT_JOINTS, heading_yaw, rest_axes, rot_z
-from baselines.prior.windows import WindowLayout, layout, overlap_pairs
+from baselines.prior.data import heading_yaw, rest_axes, rot_z
+from baselines.prior.windows import WindowLayout, layout, overlap_pairs, stitch
 from hcm.errors import HCMInputError
 from hcm.geometry import axis_angle_to_matrix
 from hcm.io.observations import SequenceObservations
@@ -291,8 +291,6 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         dec = prior.decode(lat["mu_root"].to(prior_dev, torch.float32), lat["mu_local"].to(prior_dev, torch.float32))
         root_dec = rot_z(yaw0)[:, None] @ dec["root_orient"].cpu().to(f64)
         tr_out = prior.translate(root_dec.to(prior_dev, torch.float32), dec["local_rot"].to(prior_dev, torch.float32))
-    from baselines.prior.windows import stitch
-
     ratio = (leg_length(rest_tracks) / leg_length(rest_prior)).numpy()   # (K,)
     vel = stitch(tr_out["velocity"].cpu().to(f64), lay).numpy()          # (F, 3) m/frame, training skeleton
     height = stitch(tr_out["height"].cpu().to(f64), lay).numpy()         # (F,)
@@ -353,5 +351,3 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         pcl_uv=to(po[:, 2:4]), report=report,
     )
 
-
-__all__ = ["CONTACT_JOINTS", "PaceProblem", "build_problem", "check_observations", "leg_length"]
