@@ -339,9 +339,11 @@ def _end_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, options: Any, workers: int = 1,
-               device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True) -> list[str]:
-    """Run ``method`` on every ``OBS/seq_*/`` and write ``OUT`` (module docstring); return the names of the
-    sequences written by this call (those already done are skipped unless ``force``).
+               device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True,
+               sequences: list[str] | None = None) -> list[str]:
+    """Run ``method`` on every ``OBS/seq_*/`` (or only on ``sequences``, names of it) and write ``OUT``
+    (module docstring); return the names of the sequences written by this call (those already done are
+    skipped unless ``force``).
 
     Bad input raises :class:`~hcm.errors.HCMInputError` (a :class:`~hcm.errors.FormatError` naming the
     file and key where there is one); Ctrl-C or SIGTERM raises :class:`RunInterrupted`.
@@ -360,6 +362,11 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
     if out.exists() and not out.is_dir():
         raise FormatError(out, None, "a folder for the predictions (--out)", "an existing file")
     names = find_sequences(obs_dir)
+    if sequences is not None:
+        unknown = sorted(set(sequences) - set(names))
+        if unknown:
+            raise HCMInputError(f"{obs_dir}: no observations of sequence {unknown[0]!r}; it has {', '.join(names)}")
+        names = [n for n in names if n in set(sequences)]
     obs_record = read_observations_record(obs_dir)
     record = {"format": RUN_FORMAT, "version": RUN_VERSION, "method": method.name,
               "options": jsonable(method.options_to_dict(options)), "seed": int(seed), "device": device,

@@ -1,71 +1,158 @@
-"""Calibration of the simulated perception presets: the direct baseline ("HybrIK + SLAM") on a dataset,
-per noise preset, against the paper's initialisation row (issue 5: ``paper`` within ±15% on PA-MPJPE,
-ACCEL and ATE).
+"""Calibration of the simulated perception presets: the direct baseline ("HybrIK + SLAM") on generated
+datasets, per noise preset, against the paper's "HybrIK + SLAM" row on all eight columns.
 
-    python benchmarks/calibrate_perception.py DATASET [--presets paper low high] [--seed 0] [--work DIR]
+    python benchmarks/calibrate_perception.py DATASET [DATASET ...] [--tolerance 0.15 0.25]
+        [--presets paper low high] [--colmap] [--seed 0] [--work DIR]
 
-For each preset: ``hcm-perceive`` (simulated SLAM) → ``hcm-baseline direct`` → ``hcm-eval``, all from
-one run, printed as a markdown table with the paper's row first and, for ``paper``, the ratio to the
-paper's figure of each calibrated metric.
+For each dataset and preset: ``hcm-perceive`` (simulated SLAM) → ``hcm-baseline direct`` → ``hcm-eval``,
+printed as one markdown table per dataset with the paper's row first; for ``paper``, the ratio of each
+column to the paper's figure against that dataset's tolerance (the first dataset is the one the preset was
+tuned on, ±15%; a second one, not used for tuning, ±25%), and the spread over the sequences (min, median,
+max of each column, and the table of every sequence). ``--colmap`` adds the COLMAP row: the same direct
+baseline on ``--slam colmap`` cameras (``paper`` noise on the people), the sequences where COLMAP made no
+model counted and named and left out of that row. With ``--work`` everything is kept there and a rerun
+reuses the observations already written (COLMAP's take minutes a sequence).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
-#: The paper's Table (HCM, "HybrIK + DROID-SLAM", initialisation), in the evaluator's units.
-PAPER_ROW = {"W-MPJPE": 1116.3, "WA-MPJPE": 650.0, "PA-MPJPE": 67.6, "ACCEL": 54.3, "ATE": 155.8,
-             "ATE-S": 1670.7, "CAM ACCEL": 17.1}
-CALIBRATED = ("PA-MPJPE", "ACCEL", "ATE")
-TOLERANCE = 0.15
-COLUMNS = ("W-MPJPE", "WA-MPJPE", "PA-MPJPE", "ACCEL", "ATE", "ATE-S", "CAM ACCEL")
+from evaluation.paper import COLUMNS, paper_row
+
+PAPER_ROW = paper_row("direct")
 
 
-def score(dataset: Path, work: Path, preset: str, seed: int) -> dict:
+def _fmt(v) -> str:
+    return "—" if v is None else f"{v:.1f}"
+
+
+def _observations_done(obs: Path, names: list[str]) -> list[str]:
+    """The sequences of ``names`` whose observations are completely written in ``obs``."""
+    return [n for n in names if (obs / n / "meta.json").exists()]
+
+
+def perceive(dataset: Path, obs: Path, *, noise: str, seed: int, slam: str) -> None:
+    """``hcm-perceive`` into ``obs``, skipping the sequences already there (same noise, seed, SLAM)."""
+    from rich.progress import Progress
+
     from baselines.perception.perceive import perceive_dataset
+    from hcm.io.dataset import Dataset
+
+    names = Dataset(dataset).sequence_names
+    record = obs / "observations.json"
+    if record.exists():
+        r = json.loads(record.read_text())
+        if (r.get("noise"), r.get("seed"), r.get("slam")) != (noise, seed, slam):
+            raise SystemExit(f"{obs}: holds observations of another run ({r.get('noise')}, seed {r.get('seed')}, "
+                             f"{r.get('slam')}); remove it or use another --work")
+    todo = [n for n in names if n not in _observations_done(obs, names)]
+    if not todo:
+        return
+    with Progress(*Progress.get_default_columns()) as bar:
+        task = bar.add_task(f"perceive {noise}/{slam}", total=len(todo))
+        perceive_dataset(dataset, obs, noise=noise, seed=seed, slam=slam, sequences=todo,
+                         progress=lambda name, _obs: bar.advance(task))
+
+
+def score(dataset: Path, work: Path, *, preset: str, seed: int, slam: str = "simulated"):
+    """Direct on the preset's observations; the evaluation report and the sequences left out (no SLAM)."""
     from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
 
-    perceive_dataset(dataset, work / f"obs_{preset}", noise=preset, seed=seed)
-    run_method(get_method("direct"), work / f"obs_{preset}", work / f"pred_{preset}", options=None, force=True,
-               seed=seed, progress=False)
-    return evaluate(work / f"pred_{preset}", dataset, n_bootstrap=10, seed=seed).overall
+    tag = preset if slam == "simulated" else f"{preset}_{slam}"
+    obs, pred = work / f"obs_{tag}", work / f"pred_{tag}"
+    perceive(dataset, obs, noise=preset, seed=seed, slam=slam)
+    names = sorted(p.name for p in obs.iterdir() if p.is_dir() and p.name.startswith("seq_"))
+    with_slam = [n for n in names if (obs / n / "slam.npz").exists()]
+    failed = [n for n in names if n not in with_slam]
+    run_method(get_method("direct"), obs, pred, options=None, force=True, seed=seed, progress=False,
+               sequences=with_slam)
+    return evaluate(pred, dataset, n_bootstrap=10, seed=seed, sequences=with_slam), failed
+
+
+def print_table(title: str, rows: dict[str, dict], tolerance: float | None) -> None:
+    print(f"\n{title}\n")
+    print("| preset | " + " | ".join(COLUMNS) + " |")
+    print("|---|" + "---|" * len(COLUMNS))
+    print("| paper's row (HybrIK + SLAM) | " + " | ".join(_fmt(PAPER_ROW[c]) for c in COLUMNS) + " |")
+    for name, r in rows.items():
+        print(f"| `{name}` | " + " | ".join(_fmt(r.get(c)) for c in COLUMNS) + " |")
+    if tolerance is not None and "paper" in rows:
+        ratios = {c: rows["paper"][c] / PAPER_ROW[c] if rows["paper"].get(c) is not None else None for c in COLUMNS}
+        print("| `paper` / paper's row | " + " | ".join("—" if v is None else f"{v:.3f}" for v in ratios.values())
+              + " |")
+        print()
+        for c, v in ratios.items():
+            verdict = "—" if v is None else ("within" if abs(v - 1) <= tolerance else "OUTSIDE")
+            print(f"paper preset {c}: {_fmt(rows['paper'].get(c))} against {PAPER_ROW[c]:.1f} "
+                  f"({'—' if v is None else f'{v - 1:+.1%}'}; {verdict} ±{tolerance:.0%})")
+
+
+def print_spread(report) -> None:
+    """Every sequence's figures, and the min, median and max of each column over the sequences."""
+    from evaluation.evaluate import pooled_means
+
+    per = {r.name: (r.meta.get("camera", {}).get("heuristic", "?"), len(r.people), pooled_means([r]))
+           for r in report.sequences}
+    print("\n| sequence | camera | people | " + " | ".join(COLUMNS) + " |")
+    print("|---|---|---|" + "---|" * len(COLUMNS))
+    for name, (cam, n, m) in per.items():
+        print(f"| {name} | {cam} | {n} | " + " | ".join(_fmt(m.get(c)) for c in COLUMNS) + " |")
+    print("\n| over sequences | " + " | ".join(COLUMNS) + " |")
+    print("|---|" + "---|" * len(COLUMNS))
+    for label, fn in (("min", min), ("median", statistics.median), ("max", max)):
+        cells = []
+        for c in COLUMNS:
+            vals = [m[c] for _, _, m in per.values() if m.get(c) is not None]
+            cells.append(_fmt(fn(vals)) if vals else "—")
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("dataset", type=Path)
+    ap.add_argument("datasets", type=Path, nargs="+")
+    ap.add_argument("--tolerance", type=float, nargs="+", default=[0.15, 0.25],
+                    help="the ±tolerance of each dataset, in order (default: 0.15 for the first, 0.25 after)")
     ap.add_argument("--presets", nargs="+", default=["paper", "low", "high"])
+    ap.add_argument("--colmap", action="store_true", help="add the COLMAP row (paper noise, --slam colmap)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--work", type=Path, default=None, help="keep observations and predictions here")
+    ap.add_argument("--work", type=Path, default=None, help="keep observations and predictions here; a rerun reuses them")
     args = ap.parse_args()
     from hcm.io.dataset import Dataset
 
-    ds = Dataset(args.dataset)
-    frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in ds.sequence_names)
-    print(f"dataset {args.dataset}: {len(ds.sequence_names)} sequences, {frames} frames; seed {args.seed}\n")
     with tempfile.TemporaryDirectory(prefix="hcm-calib-") as tmp:
-        work = args.work or Path(tmp)
-        rows = {}
-        for preset in args.presets:
-            t0 = time.perf_counter()
-            rows[preset] = score(args.dataset, work, preset, args.seed)
-            print(f"{preset}: {time.perf_counter() - t0:.0f} s")
-    print("\n| preset | " + " | ".join(COLUMNS) + " |")
-    print("|---|" + "---|" * len(COLUMNS))
-    print("| paper's row (HybrIK + DROID-SLAM, Init.) | " + " | ".join(f"{PAPER_ROW[c]:.1f}" for c in COLUMNS) + " |")
-    for preset, r in rows.items():
-        print(f"| `{preset}` | " + " | ".join("—" if r.get(c) is None else f"{r[c]:.1f}" for c in COLUMNS) + " |")
-    if "paper" in rows:
-        print()
-        for c in CALIBRATED:
-            ratio = rows["paper"][c] / PAPER_ROW[c]
-            verdict = "within" if abs(ratio - 1) <= TOLERANCE else "OUTSIDE"
-            print(f"paper preset {c}: {rows['paper'][c]:.1f} = {ratio:.3f} × the paper's {PAPER_ROW[c]:.1f} "
-                  f"({verdict} ±{TOLERANCE:.0%})")
+        for k, dataset in enumerate(args.datasets):
+            tol = args.tolerance[min(k, len(args.tolerance) - 1)]
+            ds = Dataset(dataset)
+            frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in ds.sequence_names)
+            work = (args.work or Path(tmp)) / dataset.resolve().name
+            rows, reports = {}, {}
+            for preset in args.presets:
+                t0 = time.perf_counter()
+                reports[preset], _ = score(dataset, work, preset=preset, seed=args.seed)
+                rows[preset] = reports[preset].overall
+                print(f"{dataset}: {preset}: {time.perf_counter() - t0:.0f} s")
+            failed: list[str] = []
+            if args.colmap:
+                t0 = time.perf_counter()
+                report, failed = score(dataset, work, preset="paper", seed=args.seed, slam="colmap")
+                rows["paper, COLMAP"] = report.overall
+                print(f"{dataset}: paper, COLMAP: {time.perf_counter() - t0:.0f} s")
+            print_table(f"{dataset}: {len(ds.sequence_names)} sequences, {frames} frames; seed {args.seed}; "
+                        f"tolerance ±{tol:.0%}", rows, tol)
+            if failed:
+                print(f"\nCOLMAP made no model of {len(failed)} of {len(ds.sequence_names)} sequences "
+                      f"(left out of its row): {', '.join(failed)}")
+            elif args.colmap:
+                print(f"\nCOLMAP made a model of every sequence ({len(ds.sequence_names)})")
+            if "paper" in reports:
+                print_spread(reports["paper"])
 
 
 if __name__ == "__main__":

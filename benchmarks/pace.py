@@ -24,24 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-COLUMNS = ("W-MPJPE", "WA-MPJPE", "W-RJE", "PA-MPJPE", "ACCEL", "ATE", "ATE-S", "CAM ACCEL")
-#: The paper's HCM table (ablation and state of the art in one), for the layout and the direction of each change.
-PAPER = {
-    "initialisation": (1116.3, 650.0, 1083.1, 67.6, 54.3, 155.8, 1670.7, 17.1),
-    "stage1": (1116.3, 650.0, 1083.1, 67.6, 54.3, 155.8, 643.0, 17.1),
-    "stage2": (937.0, 488.2, 901.9, 67.6, 54.6, 155.8, 504.9, 18.1),
-    "stage3": (904.5, 478.2, 877.9, 66.6, 17.6, 155.8, 501.3, 17.3),
-    "stage4_no_pcl": (870.1, 487.4, 844.1, 67.6, 53.2, 166.4, 505.0, 15.4),
-    "stages_2-4": (978.6, 566.2, 939.7, 89.9, 16.1, 164.0, 550.6, 19.7),
-    "stages_3-4": (953.2, 490.0, 923.7, 68.8, 18.4, 160.1, 523.2, 17.1),
-    "direct": (1137.3, 780.3, 1100.9, 67.6, 51.3, 155.8, 1670.7, 17.1),
-    "stage4": (861.2, 478.3, 839.5, 65.3, 16.7, 137.5, 459.7, 16.2),
-}
+from evaluation.paper import COLUMNS, HCM_TABLE as PAPER, LABELS
+
 ROWS = ("direct", "stage1", "stage2", "stage3", "stage4_no_pcl", "stages_2-4", "stages_3-4", "stage4")
-LABELS = {"initialisation": "Initialisation", "direct": "HybrIK + SLAM (direct)", "stage1": "Stage-1 (cam. traj. transform)",
-          "stage2": "Stage-2 (+ global human orientation)", "stage3": "Stage-3 (+ local body pose)",
-          "stage4_no_pcl": "Stage-4 w/o E_PCL", "stages_2-4": "Stages 2-4 at once", "stages_3-4": "Stages 3-4 at once",
-          "stage4": "Stage-4 (PACE)"}
 #: PACE against direct: the largest relative change each column may have (None: "not worse").
 TARGETS = {"W-MPJPE": -0.24, "WA-MPJPE": -0.38, "W-RJE": -0.23, "PA-MPJPE": 0.0, "ACCEL": -0.65, "ATE": -0.11,
            "ATE-S": -0.70, "CAM ACCEL": 0.0}

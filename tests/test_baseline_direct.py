@@ -17,6 +17,7 @@ from baselines.perception.noise import PRESETS
 from baselines.perception.perceive import perceive_dataset
 from baselines.runner import get_method, run_method
 from evaluation.evaluate import evaluate
+from evaluation.metrics import PAPER_METRICS
 from hcm.fixtures import _COCO_FROM_HCM, _boxes, make_sequence
 from hcm.geometry import project_points
 from hcm.io.atomic import write_npz
@@ -68,29 +69,43 @@ def _score(gt: Path, tmp: Path, noise, tag: str) -> dict:
 
 
 @pytest.fixture(scope="module")
-def calibration(tmp_path_factory) -> tuple[Path, dict, dict]:
+def calibration(tmp_path_factory) -> dict[str, dict]:
     """The regression fixture of docs/perception.md: 3 sequences × 300 frames at 1280×720 (arc, static,
-    arc), two people each; direct baseline with ``paper`` and with ``low``."""
+    arc), two people each; direct baseline with ``low``, ``paper`` and ``high``, and with the three on a
+    metric SLAM (``slam_scale_log_std = 0``: no scale gauge, only the noise)."""
     tmp = tmp_path_factory.mktemp("calib")
     make_anny_dataset(tmp / "gt", np.random.default_rng(3), n_sequences=3, n_frames=300, width=1280, height=720,
                       heuristics=("arc", "static", "arc"))
-    paper = _score(tmp / "gt", tmp, "paper", "paper")
-    low = _score(tmp / "gt", tmp, "low", "low")
-    print("\ncalibration (paper):", {k: round(v, 1) for k, v in paper.items() if v is not None})
-    print("calibration (low):  ", {k: round(v, 1) for k, v in low.items() if v is not None})
-    return tmp, paper, low
+    out = {}
+    for name in ("low", "paper", "high"):
+        out[name] = _score(tmp / "gt", tmp, name, name)
+        out[f"{name}, metric SLAM"] = _score(tmp / "gt", tmp, replace(PRESETS[name], slam_scale_log_std=0.0),
+                                             f"{name}_metric")
+    for name, r in out.items():
+        print(f"\ncalibration ({name}):", {k: round(v, 1) for k, v in r.items() if v is not None})
+    return out
 
 
 def test_direct_paper_lands_in_documented_ranges(calibration):
-    _, paper, _ = calibration
+    paper = calibration["paper"]
     for metric, (lo, hi) in PAPER_RANGES.items():
         assert lo <= paper[metric] <= hi, (metric, paper[metric])
 
 
-def test_direct_low_noise_better_than_paper(calibration):
-    _, paper, low = calibration
-    for metric in ("W-MPJPE", "WA-MPJPE", "PA-MPJPE", "ACCEL", "ATE", "CAM ACCEL"):
-        assert low[metric] < paper[metric], (metric, low[metric], paper[metric])
+#: The columns a monocular SLAM's scale gauge dominates for the direct baseline (metric bodies in a world
+#: shrunk by the SLAM unit): there the noise's share is small and of either sign (docs/perception.md).
+GAUGE_COLUMNS = ("W-MPJPE", "W-RJE")
+
+
+def test_direct_presets_ordered_on_every_column(calibration):
+    """``low < paper < high`` on each of the paper's eight columns where the noise acts on it
+    (docs/perception.md, "Presets"): on all eight with a metric SLAM; with the SLAM's scale gauge, on all
+    but W-MPJPE and W-RJE, which the gauge dominates."""
+    for suffix, columns in (("", [m for m in PAPER_METRICS if m not in GAUGE_COLUMNS]),
+                            (", metric SLAM", PAPER_METRICS)):
+        low, paper, high = (calibration[n + suffix] for n in ("low", "paper", "high"))
+        for metric in columns:
+            assert low[metric] < paper[metric] < high[metric], (suffix, metric, low[metric], paper[metric], high[metric])
 
 
 def test_noise_free_chain_recovers_ground_truth(tmp_path):

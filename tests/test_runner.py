@@ -137,6 +137,20 @@ def test_rerun_skips_and_force_rewrites(sleepy, obs, tmp_path, capsys):
     assert json.loads((out / "method.json").read_text())["options"]["seconds"] == 0.5
 
 
+def test_sequences_runs_only_those_and_refuses_an_unknown_name(sleepy, obs, tmp_path):
+    out = tmp_path / "pred"
+    opts = sleepy.options_from_args(_namespace())
+    assert run_method(sleepy, obs, out, options=opts, progress=False, sequences=["seq_00001"]) == ["seq_00001"]
+    assert sorted(p.name for p in out.glob("*.npz")) == ["seq_00001.npz"]
+    assert json.loads((out / "method.json").read_text())["sequences"] == ["seq_00001"]
+    # A later call with more names adds to the same folder; the one already there is skipped.
+    assert run_method(sleepy, obs, out, options=opts, progress=False, sequences=["seq_00002", "seq_00001"]) \
+        == ["seq_00002"]
+    assert json.loads((out / "method.json").read_text())["sequences"] == ["seq_00001", "seq_00002"]
+    with pytest.raises(HCMInputError, match=r"obs: no observations of sequence 'seq_00009'; it has seq_00000, "):
+        run_method(sleepy, obs, out, options=opts, progress=False, sequences=["seq_00001", "seq_00009"])
+
+
 def test_workers_give_the_same_bytes_and_real_errors(sleepy, obs, tmp_path, capsys):
     opts = sleepy.options_from_args(_namespace())
     run_method(sleepy, obs, tmp_path / "one", options=opts, progress=False)
