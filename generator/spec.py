@@ -37,6 +37,7 @@ from hcm.body import BODY_MODELS, get_body_model
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_text
 from hcm.io.dataset import CameraTrack
+from hcm.io.validate import check_sequence_name
 
 SPEC_SCHEMA = "hcm-spec/1"
 #: Whole-sequence redraws (new scene, people and camera) before a sequence is given up.
@@ -228,6 +229,8 @@ class SequenceSpec:
             raise FormatError(file, None, "a JSON object", type(d).__name__)
         if d.get("schema") != SPEC_SCHEMA:
             raise FormatError(file, "schema", repr(SPEC_SCHEMA), repr(d.get("schema")))
+        if "name" in d:  # a path under --out: checked before anything is written (docs/formats.md)
+            check_sequence_name(d["name"], file, "name")
         try:
             return cls(d["name"], int(d["index"]), int(d["dataset_seed"]), int(d["seed"]), int(d["n_frames"]),
                        float(d["fps"]), int(d["width"]), int(d["height"]), d["scene"],

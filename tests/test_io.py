@@ -258,3 +258,16 @@ def test_atomic_writes_honour_the_umask(tmp_path, umask, expected):
         os.umask(before)
     for name in ("a.json", "b.npz"):
         assert stat.S_IMODE((tmp_path / name).stat().st_mode) == expected, name
+
+
+@pytest.mark.parametrize("name", ["..", "seq_00000/../..", "/etc", "seq_1", "x"])
+def test_an_index_whose_sequence_name_is_not_a_folder_name_is_refused(tmp_path, name):
+    from hcm.io.dataset import write_index
+
+    write_index(tmp_path, sequences=[{"name": "seq_00000"}, {"name": name}],
+                generator={"name": "test", "version": "0", "config": {}})
+    with pytest.raises(FormatError, match=r"index.json: key 'sequences': expected a sequence name: seq_ and five"):
+        Dataset(tmp_path)
+    write_index(tmp_path, sequences=[{"name": "seq_00000"}, {"name": "seq_00001"}],
+                generator={"name": "test", "version": "0", "config": {}})
+    assert Dataset(tmp_path).sequence_names == ["seq_00000", "seq_00001"]

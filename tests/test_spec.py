@@ -143,6 +143,26 @@ def test_bad_config_and_bad_spec_are_refused(tmp_path):
         read_spec(bad)
 
 
+@pytest.mark.parametrize("name", ["..", ".", "seq_0001/../..", "/tmp/x", "seq_0001", "seq_00001/", "", 3])
+def test_a_spec_name_that_is_not_a_sequence_folder_is_refused_before_anything_is_written(tmp_path, capsys, name):
+    from generator.cli import main as generate_main
+
+    spec = make_spec(GeneratorConfig(seed=0, **SMALL), 0).to_dict()
+    spec["name"] = name
+    bad = tmp_path / "spec.json"
+    bad.write_text(json.dumps(spec))
+    with pytest.raises(FormatError, match=r"spec.json: key 'name': expected a sequence name: seq_ and five or more"):
+        read_spec(bad)
+    out = tmp_path / "out"
+    assert generate_main(["--from-spec", str(bad), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "key 'name': expected a sequence name" in err[0], err
+    assert not out.exists()
+    spec["name"] = "seq_123456"  # more than five digits is a name (a dataset past 99,999 sequences)
+    bad.write_text(json.dumps(spec))
+    assert read_spec(bad).name == "seq_123456"
+
+
 def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path):
     from hcm.motion import save_motion
     from hcm.motion.procedural import sample

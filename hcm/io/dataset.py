@@ -27,6 +27,7 @@ from hcm.io.validate import (
     check_frames,
     check_intrinsics,
     check_rotations,
+    check_sequence_name,
     load_json,
     load_npz,
     require,
@@ -248,7 +249,7 @@ def read_index(root: str | Path) -> dict[str, Any]:
     seqs = require(index, "sequences", path)
     if not isinstance(seqs, list) or not all(isinstance(s, dict) and isinstance(s.get("name"), str) for s in seqs):
         raise FormatError(path, "sequences", "a list of objects with a 'name'", repr(seqs)[:60])
-    names = [s["name"] for s in seqs]
+    names = [check_sequence_name(s["name"], path, "sequences") for s in seqs]
     if len(set(names)) != len(names):
         raise FormatError(path, "sequences", "unique sequence names", "a repeated name")
     return index

@@ -7,6 +7,7 @@ it is seen in ``dims`` and must agree afterwards, which checks consistency betwe
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,19 @@ import numpy as np
 
 from hcm.errors import FormatError
 from hcm.geometry import det3
+
+#: A sequence's folder name (docs/formats.md): ``seq_`` and five or more digits. A name read from a file
+#: (spec, index) becomes a path under the dataset, so anything else (``..``, ``a/b``, an absolute path) is
+#: refused before it is used.
+SEQUENCE_NAME = re.compile(r"seq_[0-9]{5,}")
+
+
+def check_sequence_name(value: Any, file: str | Path, key: str) -> str:
+    """``value`` if it is a sequence folder name (:data:`SEQUENCE_NAME`), else a :class:`FormatError`."""
+    if not isinstance(value, str) or not SEQUENCE_NAME.fullmatch(value):
+        raise FormatError(file, key, "a sequence name: seq_ and five or more digits", repr(value)[:60])
+    return value
+
 
 class NpzArrays(dict):
     """The arrays read from an npz; ``all_keys`` lists every key the file holds."""
