@@ -40,6 +40,7 @@ from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_json
 from hcm.io.observations import SequenceObservations, read_observations, read_observations_record
 from hcm.io.predictions import SequencePrediction, write_prediction
+from hcm.signals import sigterm_as_interrupt
 
 #: name → "module:ATTRIBUTE" of its :class:`Method`, imported lazily by :func:`get_method`.
 METHODS: dict[str, str] = {
@@ -296,23 +297,6 @@ class _Outputs:
         self.write_records()
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (kill, a batch system) ends the run as Ctrl-C does."""
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, stop)
-    except ValueError:  # not the main thread: signals stay as they are
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _progress(enabled: bool):
     """A rich progress bar over sequences (on stdout, as hcm-perceive's: stderr keeps to problems); ``None``
     when off."""
@@ -389,7 +373,7 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
     ctx = RunContext(device=device, seed=int(seed), threads=threads)
     jobs = {n: (method, options, str(obs_dir / n), ctx) for n in todo}
     written: list[str] = []
-    with _sigterm_as_interrupt(), _progress(progress and bool(todo)) as bar:
+    with sigterm_as_interrupt(), _progress(progress and bool(todo)) as bar:
         task = bar.add_task(method.name, total=len(todo)) if bar is not None else None
 
         def finished(name: str, result) -> None:

@@ -29,6 +29,7 @@ from generator.spec import GeneratorConfig, make_spec, read_spec, sequence_name
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import SCHEMA_VERSION
 from hcm.io.validate import load_json
+from hcm.signals import sigterm_as_interrupt
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,8 @@ def _run(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str
     errors: list[str] = []
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("ETA"), TimeRemainingColumn())
-    with Progress(*columns, disable=not options.progress, transient=False) as progress:
+    # SIGTERM as Ctrl-C: the workers are ended below, not left to finish their sequences as orphans.
+    with sigterm_as_interrupt(), Progress(*columns, disable=not options.progress, transient=False) as progress:
         seq_bar = progress.add_task("sequences", total=len(tasks))
         frame_bar = progress.add_task("frames", total=len(tasks) * n_frames)
         pool = ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx, max_tasks_per_child=1)
@@ -127,9 +129,15 @@ def _run(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str
                         errors.append(f"{name}: {type(e).__name__}: {e}")
                     progress.advance(seq_bar)
         except KeyboardInterrupt:
-            for proc in list(getattr(pool, "_processes", {}).values()):
+            processes = list(getattr(pool, "_processes", {}).values())
+            for proc in processes:
                 proc.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
+            for proc in processes:  # gone before the main process exits: nothing writes after it
+                proc.join(timeout=10)
+                if proc.is_alive():
+                    proc.kill()
+            manager.shutdown()
             raise
         pool.shutdown(wait=True)
     manager.shutdown()

@@ -140,6 +140,58 @@ def test_killed_run_resumes_to_a_complete_valid_dataset(tmp_path):
     assert r.returncode == 0 and "0 sequences to make" in r.stdout
 
 
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    found, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                continue
+            todo += [k for k in kids if k not in found]
+            found.update(kids)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has ended; only its exit status waits to be read
+
+
+def test_sigterm_ends_the_workers_and_keeps_only_complete_sequences(tmp_path):
+    out = tmp_path / "termed"
+    cmd = [sys.executable, "-m", "generator.cli", "--out", str(out), *TINY, "--n", "4", "--seed", "1",
+           "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # until a worker is writing a sequence
+        if out.is_dir() and any(p.name.startswith(".tmp-") for p in out.iterdir()):
+            break
+        time.sleep(0.1)
+    workers = _descendants(proc.pid)
+    assert workers, "no worker process was started"
+    proc.send_signal(signal.SIGTERM)  # the main process only, as kill or a batch system sends it
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted; rerun the same command to finish" in err and "Traceback" not in err
+    assert not [p for p in workers if _alive(p)], "workers outlived hcm-generate"
+    before = sorted(p.name for p in out.iterdir() if p.name.startswith("seq_"))
+    assert len(before) < 4, "the run finished before SIGTERM"
+    time.sleep(3.0)  # nothing writes after the exit
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith("seq_")) == before
+    from generator.pipeline import is_complete
+
+    assert all(is_complete(out / n, 8) for n in before)
+
+
 def test_bad_input_exits_2_with_one_line(tmp_path):
     r = generate(tmp_path / "x", "--n", "1", "--resolution", "wide")
     assert r.returncode == 2 and "--resolution" in r.stderr and "Traceback" not in r.stderr
