@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from hcm.errors import FormatError, HCMInputError
 
@@ -33,10 +34,13 @@ def main(argv: list[str] | None = None) -> int:
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("ETA"), TimeRemainingColumn())
     try:
-        with Progress(*columns, transient=False) as bar:
-            from hcm.io.dataset import Dataset
+        from hcm.io.dataset import Dataset
 
-            n = len(args.sequences) if args.sequences else len(Dataset(args.dataset).sequence_names)
+        ds = Dataset(args.dataset)  # bad input is told before the bar starts
+        if Path(args.out).exists() and not Path(args.out).is_dir():
+            raise FormatError(args.out, None, "a folder for the observations (--out)", "an existing file")
+        with Progress(*columns, transient=False) as bar:
+            n = len(args.sequences) if args.sequences else len(ds.sequence_names)
             task = bar.add_task("sequences", total=n)
 
             failed: list[str] = []

@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from evaluation.evaluate import DEFAULT_BREAKDOWNS, EvaluationInputError, available_cpus, evaluate, method_label, recorded_dataset
 from evaluation.report import csv_table, markdown_table, summary_lines
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if args.out and Path(args.out).is_dir():
+            raise HCMInputError(f"--out: expected a file for the results (JSON), got the folder {args.out}")
         gt = args.gt
         if gt is None:
             gt = recorded_dataset(args.pred)

@@ -340,6 +340,10 @@ def evaluate(
         raise EvaluationInputError([f"--chunk: expected at least 2 frames, got {chunk}"])
     if workers < 1:
         raise EvaluationInputError([f"--workers: expected at least 1, got {workers}"])
+    if n_bootstrap < 1:
+        raise EvaluationInputError([f"--bootstrap: expected at least 1 resample, got {n_bootstrap}"])
+    if not 0.0 < min_iou <= 1.0:  # NaN fails too: no track could ever match
+        raise EvaluationInputError([f"--min-iou: expected a box IoU in (0, 1], got {min_iou}"])
     pred_dir = Path(pred_dir)
     try:
         dataset = Dataset(gt_root)

@@ -162,6 +162,11 @@ def _check_config(out: Path, config: GeneratorConfig) -> None:
                             "use another --out or the same settings")
 
 
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise FormatError(out, None, "a folder for the dataset (--out)", "an existing file")
+
+
 def _clean_leftovers(out: Path, names: set[str]) -> None:
     """Remove what killed runs left of ``names`` (temporary and trash folders)."""
     for p in out.iterdir():
@@ -173,6 +178,7 @@ def _clean_leftovers(out: Path, names: set[str]) -> None:
 
 def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: GenerateOptions) -> int:
     """Make sequences ``0 … n-1`` (this shard's) into ``out``; returns the exit status."""
+    _check_out(out)
     out.mkdir(parents=True, exist_ok=True)
     _check_config(out, config)
     k, shards = options.shard
@@ -206,6 +212,7 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
 def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> int:
     """Render exactly the sequence ``spec_path`` describes into ``out/<name>``."""
     spec = read_spec(spec_path)
+    _check_out(out)
     out.mkdir(parents=True, exist_ok=True)
     quality = resolve_quality(options.quality)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,

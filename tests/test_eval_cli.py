@@ -97,6 +97,22 @@ def test_missing_folders(tmp_path, tiny_dataset, capsys):
     assert main([str(tmp_path), "--gt", str(root), "--chunk", "1"]) == 2
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--bootstrap", "0"], "--bootstrap: expected at least 1 resample, got 0"),
+    (["--bootstrap", "-1"], "--bootstrap: expected at least 1 resample, got -1"),
+    (["--min-iou", "2"], "--min-iou: expected a box IoU in (0, 1], got 2.0"),
+    (["--min-iou", "nan"], "--min-iou: expected a box IoU in (0, 1], got nan"),
+    (["--min-iou", "0"], "--min-iou: expected a box IoU in (0, 1], got 0.0"),
+    (["--out", "{folder}"], "--out: expected a file for the results (JSON), got the folder {folder}"),
+])
+def test_bad_options_exit_2_with_one_line(noisy_predictions, tiny_dataset, tmp_path, capsys, args, message):
+    root, _ = tiny_dataset
+    args = [a.format(folder=tmp_path) for a in args]
+    assert main([str(noisy_predictions), "--gt", str(root), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["hcm-eval: error: " + message.format(folder=tmp_path)]
+
+
 def test_console_script_runs_without_traceback(noisy_predictions, tiny_dataset):
     root, _ = tiny_dataset
     exe = Path(sys.executable).with_name("hcm-eval")

@@ -198,6 +198,14 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(tmp_path / "y"), "--from-spec",
                         str(tmp_path / "missing.json")], capture_output=True, text=True)
     assert r.returncode == 2 and "missing.json" in r.stderr and "Traceback" not in r.stderr
+    (tmp_path / "afile").write_text("keep me")
+    for extra in (["--n", "1"], ["--from-spec", str(tmp_path / "afile")]):
+        r = generate(tmp_path / "afile", *extra)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+        assert r.stderr.strip().splitlines()[-1].startswith("hcm-generate: ")
+    r = generate(tmp_path / "afile", "--n", "1")
+    assert r.stderr.strip() == f"hcm-generate: {tmp_path / 'afile'}: expected a folder for the dataset (--out), got an existing file"
+    assert (tmp_path / "afile").read_text() == "keep me"
 
 
 def test_rerun_with_other_settings_is_refused(dataset):

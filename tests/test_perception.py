@@ -232,6 +232,15 @@ def test_cli_colmap_refuses_a_dataset_without_frames_and_runs(fixture_data, tmp_
     assert obs.meta["noise"] == "low" and len(obs.tracks) >= 1 and obs.slam is not None
 
 
+def test_cli_out_naming_a_file_exits_2_with_one_line_before_anything(fixture_data, tmp_path, capsys):
+    (tmp_path / "afile").write_text("keep me")
+    assert perceive_main([str(fixture_data), "--out", str(tmp_path / "afile")]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == [
+        f"hcm-perceive: {tmp_path / 'afile'}: expected a folder for the observations (--out), got an existing file"]
+    assert "sequences" not in captured.out and (tmp_path / "afile").read_text() == "keep me"
+
+
 def test_perceive_sequence_tracks_carry_ground_truth_frames(seq):
     obs = perceive_sequence(seq, 0, noise="paper", seed=0)
     assert len(obs.tracks) == len(seq.people)
