@@ -2,13 +2,15 @@
 datasets, per noise preset, against the paper's "HybrIK + SLAM" row on all eight columns.
 
     python benchmarks/calibrate_perception.py DATASET [DATASET ...] [--tolerance 0.15 0.25]
-        [--presets paper low high] [--colmap] [--seed 0] [--work DIR]
+        [--presets paper low high] [--metric-slam] [--colmap] [--seed 0] [--work DIR]
 
 For each dataset and preset: ``hcm-perceive`` (simulated SLAM) → ``hcm-baseline direct`` → ``hcm-eval``,
 printed as one markdown table per dataset with the paper's row first; for ``paper``, the ratio of each
 column to the paper's figure against that dataset's tolerance (the first dataset is the one the preset was
 tuned on, ±15%; a second one, not used for tuning, ±25%), and the spread over the sequences (min, median,
-max of each column, and the table of every sequence). ``--colmap`` adds the COLMAP row: the same direct
+max of each column, and the table of every sequence). ``--metric-slam`` adds the diagnosis row ``paper,
+metric SLAM``: the same noise with the SLAM's unit set to one metre (``slam_scale_log_std = 0``), which
+shows what the scale gauge alone does to each column (docs/perception.md). ``--colmap`` adds the COLMAP row: the same direct
 baseline on ``--slam colmap`` cameras (``paper`` noise on the people), the sequences where COLMAP made no
 model counted and named and left out of that row. With ``--work`` everything is kept there and a rerun
 reuses the observations already written (COLMAP's take minutes a sequence).
@@ -37,7 +39,7 @@ def _observations_done(obs: Path, names: list[str]) -> list[str]:
     return [n for n in names if (obs / n / "meta.json").exists()]
 
 
-def perceive(dataset: Path, obs: Path, *, noise: str, seed: int, slam: str) -> None:
+def perceive(dataset: Path, obs: Path, *, noise, seed: int, slam: str) -> None:
     """``hcm-perceive`` into ``obs``, skipping the sequences already there (same noise, seed, SLAM)."""
     from rich.progress import Progress
 
@@ -48,24 +50,27 @@ def perceive(dataset: Path, obs: Path, *, noise: str, seed: int, slam: str) -> N
     record = obs / "observations.json"
     if record.exists():
         r = json.loads(record.read_text())
-        if (r.get("noise"), r.get("seed"), r.get("slam")) != (noise, seed, slam):
+        name = noise if isinstance(noise, str) else noise.name
+        if (r.get("noise"), r.get("seed"), r.get("slam")) != (name, seed, slam):
             raise SystemExit(f"{obs}: holds observations of another run ({r.get('noise')}, seed {r.get('seed')}, "
                              f"{r.get('slam')}); remove it or use another --work")
     todo = [n for n in names if n not in _observations_done(obs, names)]
     if not todo:
         return
     with Progress(*Progress.get_default_columns()) as bar:
-        task = bar.add_task(f"perceive {noise}/{slam}", total=len(todo))
+        task = bar.add_task(f"perceive {noise if isinstance(noise, str) else noise.name}/{slam}", total=len(todo))
         perceive_dataset(dataset, obs, noise=noise, seed=seed, slam=slam, sequences=todo,
                          progress=lambda name, _obs: bar.advance(task))
 
 
-def score(dataset: Path, work: Path, *, preset: str, seed: int, slam: str = "simulated"):
-    """Direct on the preset's observations; the evaluation report and the sequences left out (no SLAM)."""
+def score(dataset: Path, work: Path, *, preset, seed: int, slam: str = "simulated"):
+    """Direct on the preset's observations (a preset name or a NoisePreset); the evaluation report and the
+    sequences left out (no SLAM)."""
     from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
 
-    tag = preset if slam == "simulated" else f"{preset}_{slam}"
+    name = preset if isinstance(preset, str) else preset.name
+    tag = name if slam == "simulated" else f"{name}_{slam}"
     obs, pred = work / f"obs_{tag}", work / f"pred_{tag}"
     perceive(dataset, obs, noise=preset, seed=seed, slam=slam)
     names = sorted(p.name for p in obs.iterdir() if p.is_dir() and p.name.startswith("seq_"))
@@ -120,6 +125,8 @@ def main() -> None:
     ap.add_argument("--tolerance", type=float, nargs="+", default=[0.15, 0.25],
                     help="the ±tolerance of each dataset, in order (default: 0.15 for the first, 0.25 after)")
     ap.add_argument("--presets", nargs="+", default=["paper", "low", "high"])
+    ap.add_argument("--metric-slam", action="store_true",
+                    help="add the diagnosis row: paper noise with a metric SLAM (no scale gauge)")
     ap.add_argument("--colmap", action="store_true", help="add the COLMAP row (paper noise, --slam colmap)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--work", type=Path, default=None, help="keep observations and predictions here; a rerun reuses them")
@@ -138,6 +145,15 @@ def main() -> None:
                 reports[preset], _ = score(dataset, work, preset=preset, seed=args.seed)
                 rows[preset] = reports[preset].overall
                 print(f"{dataset}: {preset}: {time.perf_counter() - t0:.0f} s")
+            if args.metric_slam:
+                from dataclasses import replace
+
+                from baselines.perception.noise import PRESETS
+
+                metric = replace(PRESETS["paper"], name="paper_metric_slam", slam_scale_log_std=0.0)
+                t0 = time.perf_counter()
+                rows["paper, metric SLAM"] = score(dataset, work, preset=metric, seed=args.seed)[0].overall
+                print(f"{dataset}: paper, metric SLAM: {time.perf_counter() - t0:.0f} s")
             failed: list[str] = []
             if args.colmap:
                 t0 = time.perf_counter()

@@ -24,12 +24,13 @@ from hcm.io.atomic import write_npz
 from hcm.io.dataset import write_index, write_sequence
 from hcm.io.validate import load_npz
 
-#: Documented ranges (docs/perception.md) of the direct baseline with ``noise=paper`` on the fixture
-#: below: its measured figures (PA-MPJPE 70.2, ACCEL 75.8, ATE 76.4, with the SLAM scale of the first frames'
-#: scene depth, docs/perception.md) ±15%. ``paper`` itself is
-#: calibrated on generated sequences (benchmarks/calibrate_perception.py), where it lands within 2% of
-#: the paper's row; this fixture is a regression guard of the whole chain.
-PAPER_RANGES = {"PA-MPJPE": (59.7, 80.7), "ACCEL": (64.4, 87.2), "ATE": (64.9, 87.9)}
+#: Documented ranges (docs/perception.md, "Regression fixture") of the direct baseline with ``noise=paper``
+#: on the fixture below: its measured figures ±15% on the six columns the noise sets (WA-MPJPE 1006.3,
+#: PA-MPJPE 68.7, ACCEL 64.1, ATE 134.4, CAM ACCEL 16.5; W-MPJPE, W-RJE and ATE-S are the SLAM gauge's).
+#: ``paper`` itself is calibrated on the default benchmark (benchmarks/calibrate_perception.py); this
+#: fixture is a regression guard of the whole chain, not the calibration.
+PAPER_RANGES = {"WA-MPJPE": (855.4, 1157.2), "PA-MPJPE": (58.4, 79.0), "ACCEL": (54.5, 73.7),
+                "ATE": (114.2, 154.6), "CAM ACCEL": (14.0, 19.0)}
 
 
 def make_anny_dataset(root: Path, rng: np.random.Generator, *, n_sequences: int = 2, n_frames: int = 60,

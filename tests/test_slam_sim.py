@@ -169,3 +169,28 @@ def test_presets_share_the_scale_and_order_the_drift():
         ate.append(np.linalg.norm(s * slam.t_wc @ R.T + t - cam.centers, axis=1).mean())
     assert scales[0] == scales[1] == scales[2]
     assert ate[0] < ate[1] < ate[2], ate
+
+
+def test_the_map_drifts_with_the_poses():
+    """Each point is placed through the drifted pose of the keyframe (every 10th frame) whose ray made it:
+    exact there (no point or observation noise), off by the relative drift elsewhere, growing with the
+    distance in frames; without drift the map is the true scene (test above). Keyframes all over the
+    sequence give points."""
+    cam = _track()
+    drift_only = replace(EXACT, slam_rot_step=0.002, slam_trans_step=0.01)
+    slam, _ = simulate_slam(np.random.default_rng(3), cam, np.zeros(T), W, H, drift_only, surface=ground_plane)
+    res = np.linalg.norm(_reprojection_px(slam, cam.K), axis=1)
+    f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
+    anchor = np.full(len(slam.points), -1)
+    for n in range(len(slam.points)):
+        mine = i == n
+        if mine.any():
+            k = np.argmin(res[mine])
+            assert res[mine][k] < 1e-6, (n, res[mine][k])
+            anchor[n] = f[mine][k]
+    seen = anchor >= 0
+    assert seen.mean() > 0.9 and np.all(anchor[seen] % 10 == 0)
+    assert len(np.unique(anchor[seen])) >= 0.8 * len(range(0, T, 10))
+    gap = np.abs(f - anchor[i])
+    near, far = res[(gap > 0) & (gap <= 5)], res[gap >= 30]
+    assert len(near) and len(far) and 0 < np.median(near) < np.median(far), (np.median(near), np.median(far))

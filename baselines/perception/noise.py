@@ -1,8 +1,10 @@
 """Noise presets of the simulated detectors: ``low < paper < high``.
 
-``paper`` is calibrated on generated sequences (benchmarks/calibrate_perception.py) so that the direct
-baseline lands near the paper's initialisation row
-(HybrIK + DROID-SLAM: PA-MPJPE ≈ 67.6 mm, ACCEL ≈ 54 mm/frame², ATE ≈ 156 mm); see docs/perception.md.
+``paper`` is calibrated on the default benchmark (``hcm-generate --n 25 --seed 0 --frames 300``, at
+320×180; benchmarks/calibrate_perception.py) so that the direct baseline lands near the paper's "HybrIK +
+SLAM" row (W-MPJPE 1137.3, WA-MPJPE 780.3, W-RJE 1100.9, PA-MPJPE 67.6, ACCEL 51.3, ATE 155.8, ATE-S
+1670.7, CAM ACCEL 17.1): within ±15% on six columns; W-MPJPE and W-RJE, set by the SLAM's scale gauge
+and the camera paths rather than by any noise here, are about 2.4 times the paper's (docs/perception.md).
 Angles in radians, lengths in metres, pixel figures in pixels, ``*_rel`` relative to the box height.
 """
 
@@ -28,10 +30,10 @@ class NoisePreset:
     # 3D bodies (HybrIK-like), camera frame
     pose_lowpass: float = 0.103     # std of the temporally correlated local-pose error per axis
     pose_rho: float = 0.95          # AR(1) coefficient of that error, per frame
-    pose_white: float = 0.034       # per-frame local-pose error per axis
+    pose_white: float = 0.025       # per-frame local-pose error per axis
     root_lowpass: float = 0.06
     root_white: float = 0.042
-    depth_rel: float = 0.05         # std of the depth error as a fraction of the depth (grows with distance)
+    depth_rel: float = 0.12         # std of the depth error as a fraction of the depth (grows with distance)
     depth_rho: float = 0.9
     shape_std: float = 0.08         # per-track phenotype offset
     shape_white: float = 0.02       # per-frame phenotype jitter
@@ -48,11 +50,11 @@ class NoisePreset:
     # None: the model above. A number σ: the earlier scale exp(σ N) around 1 (nearly metric; σ = 0 for
     # tests of a noise-free chain); an older meta.json's noise_params (0.25) reproduce the older SLAM.
     slam_scale_log_std: float | None = None
-    slam_trans_step: float = 0.0027  # random-walk std of the position drift per frame, metres
-    slam_trans_motion: float = 0.0126 # extra drift per metre of camera motion
+    slam_trans_step: float = 0.0047  # random-walk std of the position drift per frame, metres
+    slam_trans_motion: float = 0.022  # extra drift per metre of camera motion
     slam_rot_step: float = 0.0012    # random-walk std of the rotation drift per frame, radians
     slam_step_rho: float = 0.95     # AR(1) coefficient of the drift steps
-    slam_jitter: float = 0.0024      # per-frame position jitter, metres
+    slam_jitter: float = 0.0043      # per-frame position jitter, metres
     slam_cover_gain: float = 3.0     # drift multiplier grows by this times the image share people cover
     slam_points: int = 200
     slam_point_std: float = 0.02     # 3D point error, metres

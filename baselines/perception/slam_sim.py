@@ -57,9 +57,11 @@ def cast_rays(origins: np.ndarray, dirs: np.ndarray, surface: SurfaceDistance, *
 
 
 def sample_scene_points(rng: np.random.Generator, camera: CameraTrack, width: int, height: int,
-                        surface: SurfaceDistance, n_points: int) -> np.ndarray:
-    """Up to ``n_points`` world points ``(N, 3)`` the camera sees: rays through random pixels of
-    keyframes (every 10th frame) to the first surface they hit."""
+                        surface: SurfaceDistance, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``n_points`` world points ``(N, 3)`` the camera sees, and the keyframe ``(N,)`` each comes
+    from: rays through random pixels of keyframes (every 10th frame) to the first surface they hit,
+    taken from the keyframes in turn so that the whole sequence has points (as a SLAM's keyframes each
+    add their own)."""
     keys = np.arange(0, camera.n_frames, 10)
     per = int(np.ceil(2 * n_points / len(keys)))
     C = camera.centers
@@ -70,8 +72,17 @@ def sample_scene_points(rng: np.random.Generator, camera: CameraTrack, width: in
         dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
         origins.append(np.broadcast_to(C[k], (per, 3)))
     hits = cast_rays(np.concatenate(origins), np.concatenate(dirs), surface)
-    hits = hits[np.all(np.isfinite(hits), axis=1)]
-    return hits[:n_points]
+    key_of = np.repeat(keys, per)
+    ok = np.all(np.isfinite(hits), axis=1)
+    # Round robin over the keyframes: the j-th hit of every keyframe before the (j+1)-th of any.
+    rank = np.zeros(len(hits), dtype=int)
+    for k in keys:
+        sel = ok & (key_of == k)
+        rank[sel] = np.arange(sel.sum())
+    order = np.lexsort((key_of, rank))
+    order = order[ok[order]][:n_points]
+    order.sort(kind="stable")  # keyframe order, then ray order
+    return hits[order], key_of[order]
 
 
 #: Pixels per frame, along x and y, of the regular grid whose rays measure the first frames' depth.
@@ -148,7 +159,8 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
     ``slam_step_rho``) have std ``slam_trans_step + slam_trans_motion * |ΔC|``, plus per-frame jitter
     ``slam_jitter``, and a rotation walk of std ``slam_rot_step`` per step; all times
     ``1 + slam_cover_gain * cover``. Points and their 3D noise are in the same frame and scale as the
-    poses; their observations are the true cameras' projections plus ``slam_obs_px`` noise.
+    poses, each placed through the drifted pose of the first frame that sees it (the map drifts with
+    the trajectory); their observations are the true cameras' projections plus ``slam_obs_px`` noise.
     """
     T = camera.n_frames
     C = camera.centers
@@ -176,7 +188,7 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
     points = np.zeros((0, 3))
     point_obs = np.zeros((0, 4))
     if surface is not None and preset.slam_points > 0:
-        world = sample_scene_points(rng, camera, width, height, surface, preset.slam_points)
+        world, keyframe = sample_scene_points(rng, camera, width, height, surface, preset.slam_points)
         if len(world):
             uv, z = camera.project(np.broadcast_to(world, (T, *world.shape)))
             inside = (z > 0.1) & (uv[..., 0] >= -0.5) & (uv[..., 0] <= width - 0.5) \
@@ -184,7 +196,15 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
             f, i = np.nonzero(inside)
             noisy_uv = uv[f, i] + preset.slam_obs_px * rng.standard_normal((len(f), 2))
             point_obs = np.concatenate([f[:, None], i[:, None], noisy_uv], axis=1).astype(np.float64)
-            points = scale * (world @ R0.T + t0 + preset.slam_point_std * rng.standard_normal(world.shape))
+            X = world @ R0.T + t0 + preset.slam_point_std * rng.standard_normal(world.shape)  # drift-free
+            # The map drifts with the poses, as a real SLAM's does: a point belongs to the keyframe whose
+            # depth made it (its anchor) and is placed through that keyframe's drifted pose, so it agrees
+            # with the poses near its anchor and disagrees with far ones by their relative drift. A
+            # drift-free map would make E_PCL an oracle of the true cameras (docs/perception.md, "SLAM").
+            anchor = keyframe
+            centres = C @ R0.T + t0                                          # true, SLAM frame, metres
+            X = np.einsum("nij,nj->ni", drift_R[anchor], X - centres[anchor]) + centres[anchor] + drift_t[anchor]
+            points = scale * X
     slam = Slam.from_trajectory(CameraTrajectory.from_camera_to_world(R_wc, t_wc), points, point_obs,
                                 registered=np.ones(T, dtype=bool))
     return slam, scale
