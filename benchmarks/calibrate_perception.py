@@ -160,7 +160,7 @@ def main() -> None:
                 report, failed = score(dataset, work, preset="paper", seed=args.seed, slam="colmap")
                 rows["paper, COLMAP"] = report.overall
                 print(f"{dataset}: paper, COLMAP: {time.perf_counter() - t0:.0f} s")
-            print_table(f"{dataset}: {len(ds.sequence_names)} sequences, {frames} frames; seed {args.seed}; "
+            print_table(f"{dataset}: {len(ds.sequence_names)} sequences, {frames} frames; perception seed {args.seed}; "
                         f"tolerance ±{tol:.0%}", rows, tol)
             if failed:
                 print(f"\nCOLMAP made no model of {len(failed)} of {len(ds.sequence_names)} sequences "

@@ -174,10 +174,17 @@ def test_slam_frame_scale_drift_and_points(seq):
                                 surface=ground_plane)
     assert np.allclose(slam.R_wc[0], np.eye(3)) and np.allclose(slam.t_wc[0], 0)
     assert len(slam.points) > 50 and len(slam.point_obs) > 10 * len(slam.points)
-    # Points lie on the ground (z = 0) in the world: map them back with the exact SLAM frame.
+    # Without drift the points lie on the ground (z = 0) in the world: map them back with the exact SLAM
+    # frame. With the paper's drift the map drifts with the poses (each point placed through its
+    # keyframe's pose, tests/test_slam_sim.py), so only the points of the first keyframe stay on it.
     R0, t0 = seq.camera.R_cw[0], seq.camera.t_cw[0]
-    world = (slam.points / scale - t0) @ R0
+    still = replace(pr, slam_trans_step=0.0, slam_trans_motion=0.0, slam_rot_step=0.0, slam_jitter=0.0)
+    flat, s_flat = simulate_slam(np.random.default_rng(3), seq.camera, np.zeros(seq.n_frames), W, H, still,
+                                 surface=ground_plane)
+    world = (flat.points / s_flat - t0) @ R0
     assert abs(np.median(world[:, 2])) < 0.01 and np.abs(world[:, 2]).max() < 0.2
+    drifted = (slam.points / scale - t0) @ R0
+    assert np.abs(drifted[:, 2]).max() > np.abs(world[:, 2]).max()
     f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
     assert np.all((slam.point_obs[:, 2] > -5) & (slam.point_obs[:, 2] < W + 5))
     assert f.max() < seq.n_frames and i.max() < len(slam.points)
