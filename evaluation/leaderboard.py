@@ -14,6 +14,7 @@ import base64
 import html
 import io
 import json
+import math
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -72,9 +73,11 @@ def read_results(path: str | Path) -> dict[str, Any]:
                               type(results[key]).__name__)
     for m in PAPER_METRICS:
         v = results["overall"].get(m)
-        if m not in results["overall"] or not (v is None or isinstance(v, (int, float))):
-            got = "missing" if m not in results["overall"] else repr(v)
-            raise FormatError(path, f"overall.{m}", "a number or null", got)
+        # JSON's true is an int to Python and NaN parses as a float: neither is a score to rank.
+        number = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if m not in results["overall"] or not (v is None or number):
+            got = "missing" if m not in results["overall"] else json.dumps(v)
+            raise FormatError(path, f"overall.{m}", "a finite number or null", got)
     for name, seq in results["per_sequence"].items():
         if not isinstance(seq, dict) or not isinstance(seq.get("metrics"), dict):
             raise FormatError(path, f"per_sequence.{name}.metrics", "an object of metrics", "missing")

@@ -169,9 +169,26 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("case", list(BAD))
+RAW_METRICS = {"true": "true", "NaN": "NaN", "Infinity": "Infinity", "a string": '"12"'}
+
+
+def _with_metric(d: Path, source: Path, raw: str) -> Path:
+    """A copy of a results file whose overall W-MPJPE is the raw JSON text ``raw``."""
+    results = json.loads(source.read_text())
+    results["overall"]["W-MPJPE"] = "@@"
+    out = d / "metric.json"
+    out.write_text(json.dumps(results).replace('"@@"', raw))
+    return out
+
+
+@pytest.mark.parametrize("case", list(BAD) + list(RAW_METRICS))
 def test_bad_input_exits_2(board_inputs, tmp_path, capsys, case):
-    make, message = BAD[case]
+    if case in BAD:
+        make, message = BAD[case]
+    else:
+        raw = RAW_METRICS[case]
+        make = lambda d: _with_metric(d, board_inputs["files"][0], raw)  # noqa: E731
+        message = "key 'overall.W-MPJPE': expected a finite number or null, got " + raw
     assert main([str(board_inputs["files"][0]), str(make(tmp_path)), "--out", str(tmp_path / "b.md")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
