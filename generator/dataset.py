@@ -162,6 +162,18 @@ def _check_config(out: Path, config: GeneratorConfig) -> None:
                             "use another --out or the same settings")
 
 
+def _check_quality(out: Path, quality: str) -> None:
+    """A dataset keeps one quality: the complete sequences already in ``out`` must have ``quality``
+    (index.json and the datasheet would otherwise call preview frames final, or the other way)."""
+    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
+        if not is_complete(seq):
+            continue
+        was = load_json(seq / "meta.json").get("quality")
+        if was is not None and was != quality:
+            raise HCMInputError(f"{out}: holds sequences rendered at quality {was} ({seq.name}); rerun with "
+                                f"--quality {was} or use another --out")
+
+
 def _check_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise FormatError(out, None, "a folder for the dataset (--out)", "an existing file")
@@ -191,8 +203,10 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
         if seq.exists():
             print(f"hcm-generate: {seq.name} is incomplete; making it again", file=sys.stderr)
         todo.append(i)
-    _clean_leftovers(out, {sequence_name(i) for i in todo})
     quality = resolve_quality(options.quality)
+    if todo:
+        _check_quality(out, quality)
+    _clean_leftovers(out, {sequence_name(i) for i in todo})
     done_before = len(mine) - len(todo)
     print(f"hcm-generate: {len(todo)} sequences to make in {out}"
           + (f" ({done_before} already complete)" if done_before else "") + f", quality {quality}, "

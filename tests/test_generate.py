@@ -211,6 +211,13 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
 def test_rerun_with_other_settings_is_refused(dataset):
     r = generate(dataset, "--n", "3", "--seed", "5")
     assert r.returncode == 2 and "seed" in r.stderr
+    # Going on at another quality would mix preview and final frames under one index: refused, nothing made.
+    before = sorted(p.name for p in dataset.iterdir())
+    r = generate(dataset, "--n", "4", "--seed", "0", "--quality", "final")
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert r.stderr.strip().splitlines()[-1] == (f"hcm-generate: {dataset}: holds sequences rendered at quality "
+                                                 "preview (seq_00000); rerun with --quality preview or use another --out")
+    assert sorted(p.name for p in dataset.iterdir()) == before
 
 
 def _user_scene(path: Path) -> None:
