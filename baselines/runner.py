@@ -40,6 +40,7 @@ from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_json
 from hcm.io.observations import SequenceObservations, read_observations, read_observations_record
 from hcm.io.predictions import SequencePrediction, write_prediction
+from hcm.io.validate import missing_folder
 from hcm.signals import sigterm_as_interrupt
 
 #: name → "module:ATTRIBUTE" of its :class:`Method`, imported lazily by :func:`get_method`.
@@ -238,7 +239,7 @@ def _compute(job: tuple[Method, Any, str, RunContext]) -> tuple[SequencePredicti
 def find_sequences(obs_dir: Path) -> list[str]:
     """The ``seq_*`` sub-folders of an observations folder, sorted."""
     if not obs_dir.is_dir():
-        raise FormatError(obs_dir, None, "an observations folder (hcm-perceive's output)", "no such folder")
+        raise FormatError(obs_dir, None, "an observations folder (hcm-perceive's output)", missing_folder(obs_dir))
     names = sorted(p.name for p in obs_dir.iterdir() if p.is_dir() and p.name.startswith("seq_"))
     if not names:
         raise FormatError(obs_dir, None, "seq_XXXXX/ observation folders", "none")

@@ -32,6 +32,7 @@ from evaluation.metrics import (
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.predictions import SequencePrediction, read_prediction
+from hcm.io.validate import missing_folder
 
 DEFAULT_BREAKDOWNS = ("camera.heuristic", "n_people", "occlusion")
 #: The people.npz arrays the evaluator needs (the rest is hcm-check's business).
@@ -277,7 +278,7 @@ def recorded_dataset(pred_dir: str | Path) -> Path:
 
     pred_dir = Path(pred_dir)
     if not pred_dir.is_dir():
-        raise FormatError(pred_dir, None, "a folder of seq_XXXXX.npz predictions", "no such folder")
+        raise FormatError(pred_dir, None, "a folder of seq_XXXXX.npz predictions", missing_folder(pred_dir))
     path = pred_dir / "method.json"
     if not path.is_file():
         raise FormatError(path, None, "the run record hcm-baseline writes (or pass --gt DATASET)", "no such file")

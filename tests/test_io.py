@@ -271,3 +271,15 @@ def test_an_index_whose_sequence_name_is_not_a_folder_name_is_refused(tmp_path, 
     write_index(tmp_path, sequences=[{"name": "seq_00000"}, {"name": "seq_00001"}],
                 generator={"name": "test", "version": "0", "config": {}})
     assert Dataset(tmp_path).sequence_names == ["seq_00000", "seq_00001"]
+
+
+def test_a_text_file_named_npz_and_a_file_named_as_a_folder_are_told_as_such(tmp_path):
+    text = tmp_path / "x.npz"
+    text.write_text("not an archive\n")
+    with pytest.raises(FormatError, match=r"x.npz: expected a readable pickle-free .npz file, got a file that is "
+                                          r"not a zip archive \(an .npz is one\)"):
+        load_npz(text)
+    with pytest.raises(FormatError, match=r"x.npz: expected a dataset folder with index.json, got a file, not a folder"):
+        Dataset(text)
+    with pytest.raises(FormatError, match=r"nope: expected a dataset folder with index.json, got no such folder"):
+        Dataset(tmp_path / "nope")

@@ -30,6 +30,7 @@ from hcm.io.validate import (
     check_sequence_name,
     load_json,
     load_npz,
+    missing_folder,
     require,
 )
 
@@ -209,7 +210,7 @@ def read_sequence(seq_dir: str | Path, *, person_keys: tuple[str, ...] | None = 
     """
     seq_dir = Path(seq_dir)
     if not seq_dir.is_dir():
-        raise FormatError(seq_dir, None, "a sequence folder", "no such folder")
+        raise FormatError(seq_dir, None, "a sequence folder", missing_folder(seq_dir))
     meta_path = seq_dir / "meta.json"
     meta = _check_meta(meta_path, load_json(meta_path))
     camera = read_camera(seq_dir / "camera.npz", meta["n_frames"])
@@ -273,7 +274,7 @@ class Dataset:
     def __init__(self, root: str | Path):
         self.root = Path(root)
         if not self.root.is_dir():
-            raise FormatError(self.root, None, "a dataset folder with index.json", "no such folder")
+            raise FormatError(self.root, None, "a dataset folder with index.json", missing_folder(self.root))
         self.index = read_index(self.root)
 
     @property

@@ -35,6 +35,7 @@ from hcm.io.validate import (
     check_rotations,
     load_json,
     load_npz,
+    missing_folder,
     require,
 )
 
@@ -165,7 +166,7 @@ def read_observations(seq_dir: str | Path, *, n_frames: int | None = None) -> Se
     """
     seq_dir = Path(seq_dir)
     if not seq_dir.is_dir():
-        raise FormatError(seq_dir, None, "an observations folder (tracks.npz, slam.npz, meta.json)", "no such folder")
+        raise FormatError(seq_dir, None, "an observations folder (tracks.npz, slam.npz, meta.json)", missing_folder(seq_dir))
     K = image_size = None
     if (seq_dir / "intrinsics.npz").exists():
         K, image_size = read_intrinsics(seq_dir / "intrinsics.npz", n_frames)

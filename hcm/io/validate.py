@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,11 @@ def check_sequence_name(value: Any, file: str | Path, key: str) -> str:
     return value
 
 
+def missing_folder(path: str | Path) -> str:
+    """What stands at ``path`` where a folder was expected, for the "got" of a :class:`FormatError`."""
+    return "a file, not a folder" if Path(path).exists() else "no such folder"
+
+
 class NpzArrays(dict):
     """The arrays read from an npz; ``all_keys`` lists every key the file holds."""
 
@@ -50,6 +56,8 @@ def load_npz(path: str | Path, *, keys: Callable[[str], bool] | None = None) -> 
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, None, "an existing .npz file", "no such file")
+    if not zipfile.is_zipfile(path):  # numpy would call a text file "pickled data"
+        raise FormatError(path, None, "a readable pickle-free .npz file", "a file that is not a zip archive (an .npz is one)")
     try:
         with np.load(path, allow_pickle=False) as z:
             return NpzArrays({k: z[k] for k in z.files if keys is None or keys(k)}, z.files)
