@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from hcm.errors import FormatError, HCMInputError
 
@@ -35,10 +34,10 @@ def main(argv: list[str] | None = None) -> int:
                TextColumn("ETA"), TimeRemainingColumn())
     try:
         from hcm.io.dataset import Dataset
+        from hcm.io.validate import check_out_folder
 
         ds = Dataset(args.dataset)  # bad input is told before the bar starts
-        if Path(args.out).exists() and not Path(args.out).is_dir():
-            raise FormatError(args.out, None, "a folder for the observations (--out)", "an existing file")
+        check_out_folder(args.out, "the observations")
         with Progress(*columns, transient=False) as bar:
             n = len(args.sequences) if args.sequences else len(ds.sequence_names)
             task = bar.add_task("sequences", total=n)

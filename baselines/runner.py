@@ -28,7 +28,7 @@ import multiprocessing as mp
 import os
 import re
 import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,8 +40,8 @@ from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_json
 from hcm.io.observations import SequenceObservations, read_observations, read_observations_record
 from hcm.io.predictions import SequencePrediction, write_prediction
-from hcm.io.validate import missing_folder
-from hcm.signals import sigterm_as_interrupt
+from hcm.io.validate import check_out_folder, missing_folder
+from hcm.signals import end_pool, sigterm_as_interrupt
 
 #: name → "module:ATTRIBUTE" of its :class:`Method`, imported lazily by :func:`get_method`.
 METHODS: dict[str, str] = {
@@ -311,18 +311,6 @@ def _progress(enabled: bool):
     return Progress(*columns, transient=False)
 
 
-def _end_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now: queued sequences are cancelled, running workers ended (they write nothing)."""
-    processes = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        with contextlib.suppress(Exception):
-            p.terminate()
-    for p in processes:
-        with contextlib.suppress(Exception):
-            p.join(timeout=5)
-
-
 def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, options: Any, workers: int = 1,
                device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True,
                sequences: list[str] | None = None) -> list[str]:
@@ -344,14 +332,14 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
         if not torch.cuda.is_available():
             raise HCMInputError("--device cuda: torch.cuda.is_available() is False here (a CPU build of torch, "
                                 "or no GPU); use --device cpu")
-    if out.exists() and not out.is_dir():
-        raise FormatError(out, None, "a folder for the predictions (--out)", "an existing file")
+    check_out_folder(out, "the predictions")
     names = find_sequences(obs_dir)
     if sequences is not None:
         unknown = sorted(set(sequences) - set(names))
         if unknown:
             raise HCMInputError(f"{obs_dir}: no observations of sequence {unknown[0]!r}; it has {', '.join(names)}")
-        names = [n for n in names if n in set(sequences)]
+        wanted = set(sequences)
+        names = [n for n in names if n in wanted]
     obs_record = read_observations_record(obs_dir)
     record = {"format": RUN_FORMAT, "version": RUN_VERSION, "method": method.name,
               "options": jsonable(method.options_to_dict(options)), "seed": int(seed), "device": device,
@@ -416,7 +404,7 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
                         for fut in sorted(ready, key=lambda f: (f.exception() is not None, pending[f])):
                             finished(pending.pop(fut), fut.result())
                 except BaseException:
-                    _end_pool(pool)
+                    end_pool(pool)
                     raise
                 pool.shutdown(wait=True)
         except KeyboardInterrupt:

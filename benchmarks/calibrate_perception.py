@@ -34,32 +34,30 @@ def _fmt(v) -> str:
     return "—" if v is None else f"{v:.1f}"
 
 
-def _observations_done(obs: Path, names: list[str]) -> list[str]:
-    """The sequences of ``names`` whose observations are completely written in ``obs``."""
-    return [n for n in names if (obs / n / "meta.json").exists()]
-
-
 def perceive(dataset: Path, obs: Path, *, noise, seed: int, slam: str) -> None:
-    """``hcm-perceive`` into ``obs``, skipping the sequences already there (same noise, seed, SLAM)."""
+    """``hcm-perceive`` into ``obs`` (``noise`` a preset name or a NoisePreset), skipping the sequences
+    already there; observations of another preset, its parameters included, seed or SLAM are refused."""
     from rich.progress import Progress
 
+    from baselines.perception.noise import get_preset
     from baselines.perception.perceive import perceive_dataset
     from hcm.io.dataset import Dataset
 
+    preset = get_preset(noise)
     names = Dataset(dataset).sequence_names
     record = obs / "observations.json"
     if record.exists():
         r = json.loads(record.read_text())
-        name = noise if isinstance(noise, str) else noise.name
-        if (r.get("noise"), r.get("seed"), r.get("slam")) != (name, seed, slam):
-            raise SystemExit(f"{obs}: holds observations of another run ({r.get('noise')}, seed {r.get('seed')}, "
-                             f"{r.get('slam')}); remove it or use another --work")
-    todo = [n for n in names if n not in _observations_done(obs, names)]
+        if (r.get("noise"), r.get("noise_params"), r.get("seed"), r.get("slam")) != \
+                (preset.name, preset.to_dict(), seed, slam):
+            raise SystemExit(f"{obs}: holds observations of another run ({r.get('noise')} with its parameters then, "
+                             f"seed {r.get('seed')}, {r.get('slam')}); remove it or use another --work")
+    todo = [n for n in names if not (obs / n / "meta.json").exists()]
     if not todo:
         return
     with Progress(*Progress.get_default_columns()) as bar:
-        task = bar.add_task(f"perceive {noise if isinstance(noise, str) else noise.name}/{slam}", total=len(todo))
-        perceive_dataset(dataset, obs, noise=noise, seed=seed, slam=slam, sequences=todo,
+        task = bar.add_task(f"perceive {preset.name}/{slam}", total=len(todo))
+        perceive_dataset(dataset, obs, noise=preset, seed=seed, slam=slam, sequences=todo,
                          progress=lambda name, _obs: bar.advance(task))
 
 
@@ -69,7 +67,9 @@ def score(dataset: Path, work: Path, *, preset, seed: int, slam: str = "simulate
     from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
 
-    name = preset if isinstance(preset, str) else preset.name
+    from baselines.perception.noise import get_preset
+
+    name = get_preset(preset).name
     tag = name if slam == "simulated" else f"{name}_{slam}"
     obs, pred = work / f"obs_{tag}", work / f"pred_{tag}"
     perceive(dataset, obs, noise=preset, seed=seed, slam=slam)

@@ -28,8 +28,8 @@ from generator.pipeline import GENERATOR_VERSION, generate_sequence, is_complete
 from generator.spec import GeneratorConfig, make_spec, read_spec, sequence_name
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import SCHEMA_VERSION
-from hcm.io.validate import load_json
-from hcm.signals import sigterm_as_interrupt
+from hcm.io.validate import check_out_folder, load_json
+from hcm.signals import end_pool, sigterm_as_interrupt
 
 
 @dataclass(frozen=True)
@@ -105,42 +105,36 @@ def _run(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("ETA"), TimeRemainingColumn())
     # SIGTERM as Ctrl-C: the workers are ended below, not left to finish their sequences as orphans.
-    with sigterm_as_interrupt(), Progress(*columns, disable=not options.progress, transient=False) as progress:
-        seq_bar = progress.add_task("sequences", total=len(tasks))
-        frame_bar = progress.add_task("frames", total=len(tasks) * n_frames)
-        pool = ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx, max_tasks_per_child=1)
-        try:
-            futures = {pool.submit(_worker, t, events): t for t in tasks}
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-                while True:
-                    try:
-                        events.get_nowait()
-                    except queue_mod.Empty:
-                        break
-                    progress.advance(frame_bar)
-                for f in done:
-                    t = futures[f]
-                    name = sequence_name(t["index"])
-                    try:
-                        f.result()
-                    except Exception as e:  # one broken sequence must not stop the others
-                        errors.append(f"{name}: {type(e).__name__}: {e}")
-                    progress.advance(seq_bar)
-        except KeyboardInterrupt:
-            processes = list(getattr(pool, "_processes", {}).values())
-            for proc in processes:
-                proc.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in processes:  # gone before the main process exits: nothing writes after it
-                proc.join(timeout=10)
-                if proc.is_alive():
-                    proc.kill()
-            manager.shutdown()
-            raise
-        pool.shutdown(wait=True)
-    manager.shutdown()
+    try:
+        with sigterm_as_interrupt(), Progress(*columns, disable=not options.progress, transient=False) as progress:
+            seq_bar = progress.add_task("sequences", total=len(tasks))
+            frame_bar = progress.add_task("frames", total=len(tasks) * n_frames)
+            pool = ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx, max_tasks_per_child=1)
+            try:
+                futures = {pool.submit(_worker, t, events): t for t in tasks}
+                pending = set(futures)
+                while pending:
+                    done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                    while True:
+                        try:
+                            events.get_nowait()
+                        except queue_mod.Empty:
+                            break
+                        progress.advance(frame_bar)
+                    for f in done:
+                        t = futures[f]
+                        name = sequence_name(t["index"])
+                        try:
+                            f.result()
+                        except Exception as e:  # one broken sequence must not stop the others
+                            errors.append(f"{name}: {type(e).__name__}: {e}")
+                        progress.advance(seq_bar)
+            except KeyboardInterrupt:
+                end_pool(pool)  # gone before the main process exits: nothing writes after it
+                raise
+            pool.shutdown(wait=True)
+    finally:
+        manager.shutdown()
     return errors
 
 
@@ -174,11 +168,6 @@ def _check_quality(out: Path, quality: str) -> None:
                                 f"--quality {was} or use another --out")
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise FormatError(out, None, "a folder for the dataset (--out)", "an existing file")
-
-
 def _clean_leftovers(out: Path, names: set[str]) -> None:
     """Remove what killed runs left of ``names`` (temporary and trash folders)."""
     for p in out.iterdir():
@@ -190,7 +179,7 @@ def _clean_leftovers(out: Path, names: set[str]) -> None:
 
 def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: GenerateOptions) -> int:
     """Make sequences ``0 … n-1`` (this shard's) into ``out``; returns the exit status."""
-    _check_out(out)
+    check_out_folder(out, "the dataset")
     out.mkdir(parents=True, exist_ok=True)
     _check_config(out, config)
     k, shards = options.shard
@@ -226,7 +215,7 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
 def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> int:
     """Render exactly the sequence ``spec_path`` describes into ``out/<name>``."""
     spec = read_spec(spec_path)
-    _check_out(out)
+    check_out_folder(out, "the dataset")
     out.mkdir(parents=True, exist_ok=True)
     quality = resolve_quality(options.quality)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,

@@ -179,7 +179,8 @@ def test_sigterm_ends_the_workers_and_keeps_only_complete_sequences(tmp_path):
     try:
         _, err = proc.communicate(timeout=60)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted; rerun the same command to finish" in err and "Traceback" not in err
     assert not [p for p in workers if _alive(p)], "workers outlived hcm-generate"

@@ -20,7 +20,7 @@ from baselines.perception.noise import NoisePreset, get_preset
 from baselines.perception.slam_colmap import ColmapFailed, ColmapOptions, run_colmap
 from baselines.perception.slam_sim import ground_plane, people_cover, scene_distance, simulate_slam
 from baselines.perception.tracks import assign_tracks
-from hcm.errors import FormatError, HCMInputError
+from hcm.errors import HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT
 from hcm.io.frames import RGB_DIR, frame_path
 from hcm.io.observations import (
@@ -30,6 +30,7 @@ from hcm.io.observations import (
     write_observations,
     write_observations_record,
 )
+from hcm.io.validate import check_out_folder
 
 STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
 SLAM_MODES = ("simulated", "colmap")
@@ -151,9 +152,7 @@ def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | Noise
     preset = get_preset(noise)
     ds = Dataset(dataset)
     names = ds.sequence_names if sequences is None else list(sequences)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise FormatError(out, None, "a folder for the observations (--out)", "an existing file")
+    out = check_out_folder(out, "the observations")
     write_observations_record(out, {"dataset": str(ds.root.resolve()), "dataset_sequences": ds.sequence_names,
                                     "noise": preset.name, "noise_params": preset.to_dict(), "seed": int(seed),
                                     "slam": slam})

@@ -74,15 +74,12 @@ def sample_scene_points(rng: np.random.Generator, camera: CameraTrack, width: in
     hits = cast_rays(np.concatenate(origins), np.concatenate(dirs), surface)
     key_of = np.repeat(keys, per)
     ok = np.all(np.isfinite(hits), axis=1)
-    # Round robin over the keyframes: the j-th hit of every keyframe before the (j+1)-th of any.
-    rank = np.zeros(len(hits), dtype=int)
-    for k in keys:
-        sel = ok & (key_of == k)
-        rank[sel] = np.arange(sel.sum())
-    order = np.lexsort((key_of, rank))
-    order = order[ok[order]][:n_points]
-    order.sort(kind="stable")  # keyframe order, then ray order
-    return hits[order], key_of[order]
+    # Round robin over the keyframes: the j-th hit of every keyframe before the (j+1)-th of any; kept in
+    # keyframe order, then ray order.
+    rank = (np.cumsum(ok.reshape(len(keys), per), axis=1) - 1).ravel()
+    hit = np.flatnonzero(ok)
+    chosen = np.sort(hit[np.lexsort((key_of[hit], rank[hit]))][:n_points])
+    return hits[chosen], key_of[chosen]
 
 
 #: Pixels per frame, along x and y, of the regular grid whose rays measure the first frames' depth.
@@ -159,7 +156,7 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
     ``slam_step_rho``) have std ``slam_trans_step + slam_trans_motion * |ΔC|``, plus per-frame jitter
     ``slam_jitter``, and a rotation walk of std ``slam_rot_step`` per step; all times
     ``1 + slam_cover_gain * cover``. Points and their 3D noise are in the same frame and scale as the
-    poses, each placed through the drifted pose of the first frame that sees it (the map drifts with
+    poses, each placed through the drifted pose of the keyframe whose ray made it (the map drifts with
     the trajectory); their observations are the true cameras' projections plus ``slam_obs_px`` noise.
     """
     T = camera.n_frames
@@ -201,9 +198,8 @@ def simulate_slam(rng: np.random.Generator, camera: CameraTrack, cover: np.ndarr
             # depth made it (its anchor) and is placed through that keyframe's drifted pose, so it agrees
             # with the poses near its anchor and disagrees with far ones by their relative drift. A
             # drift-free map would make E_PCL an oracle of the true cameras (docs/perception.md, "SLAM").
-            anchor = keyframe
-            centres = C @ R0.T + t0                                          # true, SLAM frame, metres
-            X = np.einsum("nij,nj->ni", drift_R[anchor], X - centres[anchor]) + centres[anchor] + drift_t[anchor]
+            centres = (C @ R0.T + t0)[keyframe]                              # true, SLAM frame, metres
+            X = np.einsum("nij,nj->ni", drift_R[keyframe], X - centres) + centres + drift_t[keyframe]
             points = scale * X
     slam = Slam.from_trajectory(CameraTrajectory.from_camera_to_world(R_wc, t_wc), points, point_obs,
                                 registered=np.ones(T, dtype=bool))

@@ -31,6 +31,15 @@ def check_sequence_name(value: Any, file: str | Path, key: str) -> str:
     return value
 
 
+def check_out_folder(path: str | Path, what: str) -> Path:
+    """``path`` as a :class:`~pathlib.Path` unless a file stands there where a command's ``--out`` folder
+    for ``what`` (the dataset, the observations, the predictions) is to go."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise FormatError(path, None, f"a folder for {what} (--out)", "an existing file")
+    return path
+
+
 def missing_folder(path: str | Path) -> str:
     """What stands at ``path`` where a folder was expected, for the "got" of a :class:`FormatError`."""
     return "a file, not a folder" if Path(path).exists() else "no such folder"
