@@ -155,6 +155,13 @@ def _descendants(pid: int) -> set[int]:
     return found
 
 
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")
+    except OSError:
+        return ""
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -173,7 +180,11 @@ def test_sigterm_ends_the_workers_and_keeps_only_complete_sequences(tmp_path):
         if out.is_dir() and any(p.name.startswith(".tmp-") for p in out.iterdir()):
             break
         time.sleep(0.1)
-    workers = _descendants(proc.pid)
+    children = _descendants(proc.pid)
+    # multiprocessing's resource tracker is no worker: it writes nothing and ends by itself once the main
+    # process's end closes its pipe, a moment after the exit (CI saw it still running at the first look).
+    tracker = {p for p in children if "multiprocessing.resource_tracker" in _cmdline(p)}
+    workers = children - tracker
     assert workers, "no worker process was started"
     proc.send_signal(signal.SIGTERM)  # the main process only, as kill or a batch system sends it
     try:
@@ -184,6 +195,10 @@ def test_sigterm_ends_the_workers_and_keeps_only_complete_sequences(tmp_path):
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted; rerun the same command to finish" in err and "Traceback" not in err
     assert not [p for p in workers if _alive(p)], "workers outlived hcm-generate"
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(p) for p in tracker):
+        time.sleep(0.05)
+    assert not [p for p in tracker if _alive(p)], "the resource tracker did not end after hcm-generate"
     before = sorted(p.name for p in out.iterdir() if p.name.startswith("seq_"))
     assert len(before) < 4, "the run finished before SIGTERM"
     time.sleep(3.0)  # nothing writes after the exit
