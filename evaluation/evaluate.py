@@ -354,12 +354,21 @@ def evaluate(
     names = list(sequences) if sequences is not None else dataset.sequence_names
     breakdown_fields = tuple(breakdown_fields)
     problems: list[str] = []
+    index_path = dataset.root / "index.json"
     for stem in sorted(set(files) - set(dataset.sequence_names)):
-        problems.append(f"{files[stem]}: expected a sequence of the ground truth {dataset.root}, got unknown sequence {stem!r}")
+        if (dataset.root / stem / "meta.json").is_file():  # the dataset has it; its index does not list it
+            problems.append(f"{index_path}: key 'sequences': expected every sequence folder of the dataset, "
+                            f"got none for {stem!r} (its folder exists)")
+        else:
+            problems.append(f"{files[stem]}: expected a sequence of the ground truth {dataset.root}, got unknown sequence {stem!r}")
     jobs = []
     for name in names:
         if name not in dataset.sequence_names:
-            problems.append(f"{dataset.root / 'index.json'}: expected a sequence named {name!r}, got none")
+            problems.append(f"{index_path}: expected a sequence named {name!r}, got none")
+        elif not (dataset.root / name).is_dir():
+            # A broken index is the dataset's fault, not the predictions': name the index, not PRED.
+            problems.append(f"{index_path}: key 'sequences': expected a folder for every sequence listed, "
+                            f"got {missing_folder(dataset.root / name)} for {name!r}")
         elif name not in files:
             problems.append(f"{pred_dir / (name + '.npz')}: expected a prediction for sequence {name!r}, got no such file")
         else:
@@ -374,7 +383,8 @@ def evaluate(
     if problems and strict:
         raise EvaluationInputError(problems)
     config = {"chunk": chunk, "min_iou": min_iou, "strict": strict, "n_bootstrap": n_bootstrap, "seed": seed,
-              "gt": str(dataset.root), "predictions": str(pred_dir)}
+              # Absolute: a board reads these folders from wherever it is built (docs/leaderboard.md).
+              "gt": str(dataset.root.resolve()), "predictions": str(pred_dir.resolve())}
     report = EvaluationReport(results, breakdown_fields, config, skipped=problems)
     report.ci = bootstrap_ci(results, rng=np.random.default_rng(seed), n_resamples=n_bootstrap)
     return report

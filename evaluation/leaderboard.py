@@ -164,8 +164,30 @@ def per_sequence_matrix(entries: Sequence[Entry],
 
 # --- Markdown ---------------------------------------------------------------------------------
 
+#: Markdown's inline syntax, escaped with a backslash: a name cannot open emphasis, code or a link.
+_MD_SPECIAL = set("\\`*_~[]|")
+#: HTML a Markdown renderer would pass through raw (a name holding ``<script>``): written as entities.
+_MD_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
+
+
 def _md_escape(text: str) -> str:
-    return text.replace("|", "\\|")
+    """``text`` (a method, stage or sequence name from a results file) as literal text in a table cell:
+    HTML as entities, Markdown syntax and the cell separator backslash-escaped, line breaks and other
+    control characters as spaces (a newline would end the table row)."""
+    text = str(text)
+    out = []
+    for i, c in enumerate(text):
+        if c in _MD_ENTITIES:
+            out.append(_MD_ENTITIES[c])
+        elif c == "_" and 0 < i < len(text) - 1 and text[i - 1].isalnum() and text[i + 1].isalnum():
+            out.append(c)  # inside a word (seq_00000) an underscore opens no emphasis (CommonMark)
+        elif c in _MD_SPECIAL:
+            out.append("\\" + c)
+        elif not c.isprintable():
+            out.append(" ")
+        else:
+            out.append(c)
+    return "".join(out)
 
 
 def markdown_board(entries: Sequence[Entry]) -> str:
@@ -195,7 +217,8 @@ def markdown_board(entries: Sequence[Entry]) -> str:
         lines += ["", f"### {m} ({UNITS[m].replace('^2', '²')})", ""]
         lines += header(["sequence"] + [_md_escape(e.name) for e in entries], 1)
         for s, row, fl in zip(seqs, vals, flags):
-            lines.append("| " + " | ".join([s] + [f"**{_fmt(v)}**" if b else _fmt(v) for v, b in zip(row, fl)]) + " |")
+            lines.append("| " + " | ".join([_md_escape(s)] + [f"**{_fmt(v)}**" if b else _fmt(v) for v, b in zip(row, fl)])
+                         + " |")
     return "\n".join(lines) + "\n"
 
 

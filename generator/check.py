@@ -1,9 +1,10 @@
 """``hcm-check``: validate a generated dataset against its format and against its own pixels.
 
 Each check is a named :class:`Figure` with a threshold (docs/check.md gives the definitions).
-Unreadable input (no index.json, a sequence that ``read_sequence`` rejects, a frame file that
-exists but cannot be decoded) raises :class:`hcm.errors.FormatError`; everything else is a
-figure that passes or fails.
+Input the checks cannot start from (no index.json, a sequence whose ground truth ``read_sequence``
+rejects, an unreadable ``scene_static.npz``) raises :class:`hcm.errors.FormatError` (exit 2); a file
+the checks examine that is missing *or* cannot be decoded (frames, ``scene.usdc``, ``spec.json``) is
+a failed ``format`` check (exit 1), like any other figure that fails (docs/check.md, "Exit status").
 """
 
 from __future__ import annotations
@@ -16,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from hcm.errors import FormatError
-from hcm.geometry import project_points
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
 from hcm.io.scene import STATIC_SCENE_FILE, read_static_scene
+from hcm.io.validate import load_json
 
 #: The visible surface may lie this far (m) in front of a visible joint: the body's thickness.
 BODY_TOLERANCE = 0.25
@@ -35,6 +36,25 @@ MIN_DOLLY_FOCAL_RATIO = 1.5
 MAX_USD_CAMERA_ERROR = 1e-3  # px
 MIN_CAMERA_ABOVE_TERRAIN = 0.0  # m: no camera centre below the ground under it
 MAX_CAMERA_OUTSIDE_SCENE = 0.0  # m: no camera centre beyond the scene's ground extent
+
+
+def pinhole_project(points_world: np.ndarray, K: np.ndarray, R_cw: np.ndarray,
+                    t_cw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The check's own projection, written from docs/conventions.md rather than imported from
+    ``hcm.geometry`` (whose ``project_points`` the generator uses), so that a bug there shows here.
+
+    ``points_world (T, N, 3)``, ``K (T, 3, 3)``, world-to-camera ``R_cw (T, 3, 3)``, ``t_cw (T, 3)``:
+    ``X_cam = R_cw X + t_cw``, ``(u w, v w, w) = K X_cam`` (OpenCV; pixel (0, 0) is the centre of the
+    top-left pixel). Returns ``uv (T, N, 2)``, NaN where the point is not in front (z ≤ 0), and the
+    planar depth ``z (T, N)``.
+    """
+    X = np.einsum("tij,tnj->tni", R_cw, points_world) + t_cw[:, None, :]
+    uvw = np.einsum("tij,tnj->tni", K, X)
+    z = X[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = uvw[..., :2] / uvw[..., 2:]
+    uv[z <= 0] = np.nan
+    return uv, z
 
 
 @dataclass
@@ -238,22 +258,41 @@ def _check_files(seq_dir: Path, seq: SequenceGT, frames: np.ndarray, failures: l
             problems += len(missing)
             failures.append(f"format: {len(missing)} of {T} {kind} files missing (first: "
                             f"{frame_path(seq_dir, kind, missing[0]).name})")
+    undecodable: list[str] = []
     for t in [] if rgb_video else frames:
         path = frame_path(seq_dir, RGB_DIR, int(t))
         if path.is_file():
             try:
                 with Image.open(path) as im:
                     size = im.size
-            except Exception as exc:
-                raise FormatError(path, None, "a readable RGB PNG", f"{type(exc).__name__}: {exc}") from None
+                    im.verify()  # every chunk and its CRC, without decoding the pixels: a cut file shows
+            except Exception as exc:  # a damaged frame fails the format check, as a missing one does
+                undecodable.append(f"{path.name}: {type(exc).__name__}: {exc}")
+                continue
             if size != (W, H):
                 problems += 1
                 failures.append(f"format: {path.name} in rgb is {size[0]}x{size[1]}, expected {W}x{H}")
+    problems += _undecodable(failures, RGB_DIR, undecodable, len(frames))
     for name in ("scene.usdc", "spec.json"):
         if not (seq_dir / name).is_file():
             problems += 1
             failures.append(f"format: {name} missing")
+    if (seq_dir / "spec.json").is_file():
+        try:
+            load_json(seq_dir / "spec.json")
+        except FormatError as exc:
+            problems += 1
+            failures.append(f"format: spec.json cannot be decoded ({exc.got})")
     return problems
+
+
+def _undecodable(failures: list[str], kind: str, problems: list[str], n_checked: int) -> int:
+    """One failure line for the ``kind`` files that exist but cannot be decoded (``problems``: one
+    ``"name: reason"`` each); returns their number."""
+    if problems:
+        failures.append(f"format: {len(problems)} of {n_checked} checked {kind} files cannot be decoded "
+                        f"(first: {problems[0][:300]})")
+    return len(problems)
 
 
 def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
@@ -261,7 +300,11 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
     and camera.npz's, over a few probe points in front of the camera at the checked frames."""
     from pxr import Usd, UsdGeom
 
-    stage = Usd.Stage.Open(str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr raises Tf.ErrorException, several lines long: its first line
+        raise FormatError(path, None, "a USD stage", f"{type(exc).__name__}: "
+                          + " ".join(str(exc).split())[:200]) from None
     if stage is None:
         raise FormatError(path, None, "a USD stage", "unreadable")
     prim = stage.GetPrimAtPath("/World/Camera")
@@ -276,7 +319,7 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
     for t in frames:
         t = int(t)
         X = (X_cam - c.t_cw[t]) @ c.R_cw[t]  # R_cwᵀ (x - t)
-        uv, _ = project_points(X[None], c.K[t:t + 1], c.R_cw[t:t + 1], c.t_cw[t:t + 1])
+        uv, _ = pinhole_project(X[None], c.K[t:t + 1], c.R_cw[t:t + 1], c.t_cw[t:t + 1])
         frustum = cam.GetCamera(float(t)).frustum
         P = np.array(frustum.ComputeViewMatrix()) @ np.array(frustum.ComputeProjectionMatrix())
         Xh = np.c_[X, np.ones(len(X))] @ P  # USD's row-vector convention
@@ -293,20 +336,20 @@ def _spec_scene(seq_dir: Path):
     if not spec_path.is_file():
         return None
     from generator.spec import scene_from_dict
-    from hcm.io.validate import load_json
 
     spec = load_json(spec_path)
     if not isinstance(spec, dict) or not isinstance(spec.get("scene"), dict):
         raise FormatError(spec_path, "scene", "the sequence's scene (a sequence spec)", repr(spec)[:60])
-    return scene_from_dict(spec["scene"])
+    return scene_from_dict(spec["scene"], search=(seq_dir.resolve(),), file=spec_path)
 
 
 def _spec_scene_id(seq_dir: Path) -> str | None:
     """``scene.id`` of the sequence's ``spec.json`` read as JSON (no scene rebuilt); None if absent."""
-    from hcm.io.validate import load_json
-
     spec_path = seq_dir / "spec.json"
-    spec = load_json(spec_path) if spec_path.is_file() else None
+    try:
+        spec = load_json(spec_path) if spec_path.is_file() else None
+    except FormatError:
+        return None  # an unreadable spec.json is a format failure of _check_files' spec check
     scene = spec.get("scene") if isinstance(spec, dict) else None
     return str(scene["id"]) if isinstance(scene, dict) and "id" in scene else None
 
@@ -374,7 +417,7 @@ def _check_joints(seq: SequenceGT, figures: dict[str, Figure], failures: list[st
         body = get_body_model("anny")
     for p in seq.people:
         fr = p.frames
-        uv, _ = project_points(p.joints_world, c.K[fr], c.R_cw[fr], c.t_cw[fr])
+        uv, _ = pinhole_project(p.joints_world, c.K[fr], c.R_cw[fr], c.t_cw[fr])
         stored_nan, proj_nan = np.isnan(p.joints_2d), np.isnan(uv)
         if np.any(stored_nan != proj_nan):
             failures.append(f"joints_2d: person {p.index} has NaN (behind the camera) where the projection "
@@ -411,16 +454,25 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
         index = np.full(T, -1)
         index[p.frames] = np.arange(len(p.frames))
         rows.append(index)
-        proj.append(project_points(p.joints_world, seq.camera.K[p.frames], seq.camera.R_cw[p.frames],
-                                   seq.camera.t_cw[p.frames]))
+        proj.append(pinhole_project(p.joints_world, seq.camera.K[p.frames], seq.camera.R_cw[p.frames],
+                                    seq.camera.t_cw[p.frames]))
     n_vis = n_own = n_depth_ok = n_inside = n_floating = n_labels = n_agree = n_vf_bad = 0
     bbox_err: list[float] = []
+    undecodable: dict[str, list[str]] = {MASK_DIR: [], DEPTH_DIR: []}
     for t in frames:
         t = int(t)
         mpath, dpath = frame_path(seq_dir, MASK_DIR, t), frame_path(seq_dir, DEPTH_DIR, t)
         if not (mpath.is_file() and dpath.is_file()):
             continue  # counted as missing above
-        mask, depth = read_mask_png(mpath), read_depth_exr(dpath)
+        images = {}
+        for kind, path, read in ((MASK_DIR, mpath, read_mask_png), (DEPTH_DIR, dpath, read_depth_exr)):
+            try:
+                images[kind] = read(path)
+            except FormatError as exc:  # damaged: a failed format check, as a missing file is
+                undecodable[kind].append(f"{path.name}: expected {exc.expected}, got {exc.got}")
+        if len(images) < 2:
+            continue  # counted below
+        mask, depth = images[MASK_DIR], images[DEPTH_DIR]
         bad = False
         for name, img in (("masks", mask), ("depth", depth)):
             if img.shape != (H, W):
@@ -455,6 +507,8 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
             bbox_err.append(float(np.max(np.abs(mask_box(own) - p.bbox[r]))))
             vf, has_pixels = float(p.visible_fraction[r]), bool(own.any())
             n_vf_bad += int(vf > 1.0 or (vf > 0) != has_pixels)
+    for kind, bad_files in undecodable.items():
+        problems += _undecodable(failures, kind, bad_files, len(frames))
     scene, note = sequence_scene(seq_dir)
     if note:
         result.notes.append(note)
@@ -462,9 +516,15 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
     if spec_id is not None and spec_id != scene.id:  # a scene_static.npz of another sequence
         problems += 1
         failures.append(f"format: {STATIC_SCENE_FILE} holds scene {scene.id!r}, spec.json scene {spec_id!r}")
-    figs["format_problems"] = Figure(float(problems), 0.0, "<=", "count", len(frames))
     usd = seq_dir / "scene.usdc"
-    usd_err = [_usd_camera_error(usd, seq, frames[:: max(1, len(frames) // 5)])] if usd.is_file() else []
+    usd_err = []
+    if usd.is_file():
+        try:
+            usd_err = [_usd_camera_error(usd, seq, frames[:: max(1, len(frames) // 5)])]
+        except FormatError as exc:  # a damaged scene.usdc fails the format check; its figure is not measured
+            problems += 1
+            failures.append(f"format: scene.usdc: expected {exc.expected}, got {exc.got}")
+    figs["format_problems"] = Figure(float(problems), 0.0, "<=", "count", len(frames))
     figs["usd_camera_error_px"] = _max(usd_err, MAX_USD_CAMERA_ERROR)
     figs["own_mask_share"] = _share(n_own, n_vis, MIN_OWN_MASK_SHARE, ">=")
     figs["depth_agree_share"] = _share(n_depth_ok, n_vis, MIN_DEPTH_AGREE_SHARE, ">=")

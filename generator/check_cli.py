@@ -1,4 +1,6 @@
-"""``hcm-check DATASET``: print the check report; exit 0 all pass, 1 a check fails, 2 bad input."""
+"""``hcm-check DATASET``: print the check report; exit 0 all pass, 1 a check fails (a missing or
+undecodable frame, scene.usdc or spec.json included), 2 the check cannot be made (bad options, no
+index.json, unreadable ground truth or scene; docs/check.md, "Exit status")."""
 
 from __future__ import annotations
 

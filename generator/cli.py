@@ -66,7 +66,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--workers", type=int, default=1, help="Blender processes at once (default 1)")
     ap.add_argument("--shard", default="0/1", help="K/N: make only sequences with index %% N == K (default 0/1)")
     ap.add_argument("--no-usd", action="store_true", help="skip scene.usdc (it is large: the bodies' point caches)")
-    ap.add_argument("--from-spec", help="render exactly the sequence a spec.json describes")
+    ap.add_argument("--from-spec", help="render exactly the sequence a spec.json describes (its user scene and "
+                    "motion files are looked for beside it, then in the folders of HCM_ASSET_PATH)")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     return ap
 

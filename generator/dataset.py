@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator.pipeline import GENERATOR_VERSION, generate_sequence, is_complete
-from generator.spec import GeneratorConfig, make_spec, read_spec, sequence_name
+from generator.spec import CONTENT_FIELDS, GeneratorConfig, make_spec, read_spec, sequence_name, spec_assets
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import SCHEMA_VERSION
 from hcm.io.validate import check_out_folder, load_json
@@ -147,7 +147,13 @@ def _check_config(out: Path, config: GeneratorConfig) -> None:
     before = data.get("generator", {}).get("config") if isinstance(data, dict) else None
     if not isinstance(before, dict):
         raise FormatError(index, "generator.config", "the configuration of the dataset", repr(before)[:80])
-    was = GeneratorConfig.from_dict(before).content()
+    defaults = GeneratorConfig().to_dict()
+    if set(before) - set(defaults):
+        raise FormatError(index, "generator.config", f"keys among {sorted(defaults)}",
+                          repr(sorted(set(before) - set(defaults)))[:80])
+    # Compared as recorded, not rebuilt into a GeneratorConfig: that would check the recorded --scenes
+    # and --motions paths on the disk (paths from a file; a moved scene file read as a bad --scenes).
+    was = {k: before.get(k, defaults[k]) for k in CONTENT_FIELDS}
     now = config.content()
     diff = sorted(k for k in now if was.get(k) != now[k])
     if diff:
@@ -215,6 +221,7 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
 def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> int:
     """Render exactly the sequence ``spec_path`` describes into ``out/<name>``."""
     spec = read_spec(spec_path)
+    spec_assets(spec)  # its user files found (or refused, exit 2) before a worker starts
     check_out_folder(out, "the dataset")
     out.mkdir(parents=True, exist_ok=True)
     quality = resolve_quality(options.quality)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields
 from functools import lru_cache
 from pathlib import Path
@@ -75,13 +76,14 @@ def _user_scene(path: str):
     return load_user_scene(path)
 
 
-def scene_from_dict(d: dict[str, Any]):
+def scene_from_dict(d: dict[str, Any], *, search: Sequence[str | Path] = (), file: str | Path = "spec"):
     """A procedural :class:`~generator.scenes.Scene` or a :class:`~generator.scenes.user.UserScene`
-    (reloaded from its file, which must be unchanged) from the spec's ``scene``."""
+    from the spec's ``scene``; a user scene's file is found by name and sha256 in ``search``, then
+    ``HCM_ASSET_PATH`` (:mod:`generator.assets`), and must be unchanged."""
     if isinstance(d, dict) and d.get("family") == "user":
         from generator.scenes.user import UserScene
 
-        return UserScene.from_dict(d)
+        return UserScene.from_dict(d, search=search, file=file)
     return Scene.from_dict(d)
 
 
@@ -165,6 +167,14 @@ class GeneratorConfig:
         d = self.to_dict()
         return {k: d[k] for k in CONTENT_FIELDS}
 
+    def asset_folders(self) -> tuple[Path, ...]:
+        """Where the specs this config draws find their user files again: the ``--scenes`` files'
+        folders and the ``--motions`` folder (the places named on the command line)."""
+        folders = [Path(s).resolve().parent for s in self.scenes if is_user_scene_path(s)]
+        if self.motions != "builtin":
+            folders.append(Path(self.motions).resolve())
+        return tuple(dict.fromkeys(folders))
+
 
 CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes", "body_model")
 
@@ -214,6 +224,10 @@ class SequenceSpec:
     attempts: list[dict[str, Any]] = field(default_factory=list)
     body_model: str = "anny"
     schema: str = SPEC_SCHEMA
+    #: Not part of the spec: where its user files are looked for (:mod:`generator.assets`): the spec
+    #: file's folder when read, the config's asset folders when drawn; and the file it was read from.
+    search: tuple[Path, ...] = field(default=(), compare=False, repr=False)
+    file: str = field(default="spec", compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"schema": self.schema, "name": self.name, "index": int(self.index),
@@ -235,7 +249,7 @@ class SequenceSpec:
             return cls(d["name"], int(d["index"]), int(d["dataset_seed"]), int(d["seed"]), int(d["n_frames"]),
                        float(d["fps"]), int(d["width"]), int(d["height"]), d["scene"],
                        [PersonSpec.from_dict(p) for p in d["people"]], d["camera"], int(d["camera_target"]),
-                       d["placement"], list(d["attempts"]), d["body_model"], d["schema"])
+                       d["placement"], list(d["attempts"]), d["body_model"], d["schema"], file=str(file))
         except KeyError as e:
             raise FormatError(file, str(e.args[0]), "a key of the sequence spec", "missing") from None
         except (TypeError, ValueError, HCMInputError) as e:
@@ -258,7 +272,9 @@ def read_spec(path: str | Path) -> SequenceSpec:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise FormatError(path, None, "valid JSON", f"{type(e).__name__}: {e}") from None
-    return SequenceSpec.from_dict(data, file=path)
+    spec = SequenceSpec.from_dict(data, file=path)
+    spec.search = (path.resolve().parent,)  # its user files: beside it (or in HCM_ASSET_PATH)
+    return spec
 
 
 # --------------------------------------------------------------------------------------------- motions
@@ -271,16 +287,34 @@ def motion_source(config: GeneratorConfig):
     return FileMotions(config.motions, n_frames=config.n_frames, fps=float(config.fps))
 
 
-def rebuild_motion(desc: dict[str, Any], rest_joints: np.ndarray):
-    """The raw clip a ``motion_source`` description names."""
+def rebuild_motion(desc: dict[str, Any], rest_joints: np.ndarray, *, search: Sequence[str | Path] = (),
+                   file: str | Path = "spec", key: str = "motion_source"):
+    """The raw clip a ``motion_source`` description names (a motion file found in ``search``)."""
     kind = desc.get("kind")
     if kind == "procedural":
         return ProceduralMotions.build(desc, rest_joints)
     if kind == "file":
         from generator.motion_files import FileMotions
 
-        return FileMotions.build(desc)
+        return FileMotions.build(desc, search=search, file=file, key=f"{key}.path")
     raise HCMInputError(f"motion_source: expected kind 'procedural' or 'file', got {kind!r}")
+
+
+def spec_assets(spec: SequenceSpec) -> list[Path]:
+    """The user files ``spec`` names (its user scene, its motion files), found as :func:`realize` will find
+    them (:func:`generator.assets.find_asset`): a missing or changed one is a :class:`FormatError` before
+    anything is rendered."""
+    from generator.assets import find_asset
+
+    found = []
+    if isinstance(spec.scene, dict) and spec.scene.get("family") == "user":
+        found.append(find_asset(spec.scene.get("path"), spec.scene.get("sha256"), spec.search, file=spec.file,
+                                key="scene.path", what="the user scene file"))
+    for i, p in enumerate(spec.people):
+        if p.motion_source.get("kind") == "file":
+            found.append(find_asset(p.motion_source.get("path"), p.motion_source.get("sha256"), spec.search,
+                                    file=spec.file, key=f"people.{i}.motion_source.path", what="the motion file"))
+    return found
 
 
 # --------------------------------------------------------------------------------------------- drawing
@@ -352,7 +386,7 @@ def make_spec(config: GeneratorConfig, index: int) -> SequenceSpec:
         return SequenceSpec(sequence_name(index), int(index), config.seed, seed, config.n_frames, float(config.fps),
                             config.width, config.height, scene, people, camera, target, placement,
                             failures + [{"attempt": attempt, "stage": "done", "reason": ""}],
-                            body_model=config.body_model)
+                            body_model=config.body_model, search=config.asset_folders())
     raise HCMInputError(f"sequence {index}: no valid scene, placement and camera in {MAX_SEQUENCE_ATTEMPTS} "
                         f"attempts: " + "; ".join(f["reason"][:120] for f in failures))
 
@@ -384,12 +418,13 @@ class SequenceContent:
 
 def realize(spec: SequenceSpec) -> SequenceContent:
     """Rebuild the scene, the placed motions and the camera track of ``spec`` (deterministic)."""
-    scene = scene_from_dict(spec.scene)
+    scene = scene_from_dict(spec.scene, search=spec.search, file=spec.file)
     body = get_body_model(spec.body_model)
     people = []
-    for p in spec.people:
+    for i, p in enumerate(spec.people):
         phen = np.asarray(p.phenotype, dtype=np.float64)
-        raw = rebuild_motion(p.motion_source, body.rest_joints(phen))
+        raw = rebuild_motion(p.motion_source, body.rest_joints(phen), search=spec.search, file=spec.file,
+                             key=f"people.{i}.motion_source")
         if raw.n_frames != spec.n_frames:
             raise HCMInputError(f"{spec.name}: motion {p.motion_id!r} has {raw.n_frames} frames, "
                                 f"expected n_frames={spec.n_frames}")

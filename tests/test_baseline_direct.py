@@ -25,12 +25,13 @@ from hcm.io.dataset import write_index, write_sequence
 from hcm.io.validate import load_npz
 
 #: Documented ranges (docs/perception.md, "Regression fixture") of the direct baseline with ``noise=paper``
-#: on the fixture below: its measured figures ±15% on the six columns the noise sets (WA-MPJPE 1006.3,
-#: PA-MPJPE 68.7, ACCEL 64.1, ATE 134.4, CAM ACCEL 16.5; W-MPJPE, W-RJE and ATE-S are the SLAM gauge's).
-#: ``paper`` itself is calibrated on the default benchmark (benchmarks/calibrate_perception.py); this
-#: fixture is a regression guard of the whole chain, not the calibration.
-PAPER_RANGES = {"WA-MPJPE": (855.4, 1157.2), "PA-MPJPE": (58.4, 79.0), "ACCEL": (54.5, 73.7),
-                "ATE": (114.2, 154.6), "CAM ACCEL": (14.0, 19.0)}
+#: on the fixture below, on the five columns the noise sets (W-MPJPE, W-RJE and ATE-S are the SLAM gauge's):
+#: measured WA-MPJPE 1006.3, PA-MPJPE 68.7, ACCEL 64.1, ATE 134.4, CAM ACCEL 16.5 at this commit (the docs'
+#: table to 0.1: the chain is seeded), held to ±5%. ``paper`` itself is calibrated against the paper's row
+#: on the default benchmark (benchmarks/calibrate_perception.py, which no test runs: it needs 25 generated
+#: sequences); this fixture is a regression guard of the whole chain, not the calibration.
+PAPER_RANGES = {"WA-MPJPE": (956.0, 1056.6), "PA-MPJPE": (65.3, 72.1), "ACCEL": (60.9, 67.3),
+                "ATE": (127.7, 141.1), "CAM ACCEL": (15.7, 17.3)}
 
 
 def make_anny_dataset(root: Path, rng: np.random.Generator, *, n_sequences: int = 2, n_frames: int = 60,

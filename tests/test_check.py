@@ -12,14 +12,14 @@ import pytest
 from generator.scenes import Lighting, Material, NavGrid, Scene, Terrain
 from PIL import Image
 
-from generator.check import CheckReport, check_dataset, pixel_of
+from generator.check import CheckReport, check_dataset, pinhole_project, pixel_of
 from generator.check_cli import main
 from generator.usd_export import write_scene_usd
 from hcm.body import get_body_model
 from hcm.fixtures import make_sequence
-from hcm.geometry import project_points
+from hcm.geometry import axis_angle_to_matrix, project_points
 from hcm.io.atomic import write_json, write_npz
-from hcm.io.dataset import write_index, write_sequence
+from hcm.io.dataset import read_sequence, write_index, write_sequence
 from hcm.io.frames import frame_path, write_depth_exr, write_mask_png
 from hcm.io.validate import load_npz
 
@@ -210,12 +210,58 @@ def test_varying_K_without_dolly_zoom_fails(dataset):
     assert _failed(check_dataset(dataset)) == {"intrinsics_drift_px"}
 
 
-def test_corrupt_depth_is_unreadable(dataset, capsys):
-    path = frame_path(dataset / "seq_00000", "depth", 1)
-    path.write_bytes(path.read_bytes()[:40])
+@pytest.mark.parametrize("kind, name", [("depth", "000001.exr"), ("masks", "000001.png"), ("rgb", "000001.png")])
+def test_missing_and_corrupt_frame_files_both_fail_the_format_check(dataset, capfd, kind, name):
+    """One rule (docs/check.md, "Exit status"; issue 16): a frame file the checks examine that is missing
+    or cannot be decoded is a failed format check, exit 1 with the report listing it; it used to be
+    exit 1 when missing and exit 2 when damaged. OpenEXR's own lines stay off the terminal."""
+    seq = dataset / "seq_00000"
+    missing, damaged = frame_path(seq, kind, 2), frame_path(seq, kind, 1)
+    missing.unlink()
+    damaged.write_bytes(damaged.read_bytes()[: len(damaged.read_bytes()) // 2])
+    assert main([str(dataset)]) == 1
+    out, err = capfd.readouterr()
+    assert err == ""  # no error line, no traceback, nothing of OpenEXR's own (fd 2 or the binding's)
+    fails = [line for line in out.splitlines() if line.startswith("FAIL seq_00000: format:")]
+    assert any(f"1 of 4 {kind} files missing (first: 00000{2}" in line for line in fails), out
+    assert any(f"1 of 4 checked {kind} files cannot be decoded (first: {name}" in line for line in fails), out
+    assert all(line.startswith("FAIL ") for line in out.splitlines() if "EXR" in line), out  # only in the report
+    report = check_dataset(dataset)
+    assert report.sequences[0].figures["format_problems"].value == 2.0 and report.sequences[1].ok
+
+
+def test_a_corrupt_usd_fails_the_format_check_and_corrupt_ground_truth_exits_2(dataset, capsys):
+    """Damaged files the checks examine fail them (exit 1; scene.usdc's pxr error used to be a
+    traceback); what they are measured against (meta.json, camera.npz, people.npz) exits 2."""
+    from generator.scenes.static import static_scene
+    from hcm.io.scene import STATIC_SCENE_FILE, write_static_scene
+
+    seq = dataset / "seq_00001"
+    # With scene_static.npz (what the camera figures are measured against), spec.json is only checked.
+    scene = Scene.from_dict(json.loads((seq / "spec.json").read_text())["scene"])
+    write_static_scene(seq / STATIC_SCENE_FILE, static_scene(scene))
+    (seq / "scene.usdc").write_bytes(b"garbage")
+    (seq / "spec.json").write_text("{not json")
+    assert main([str(dataset)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL seq_00001: format: scene.usdc: expected a USD stage, got ErrorException" in out
+    assert "FAIL seq_00001: format: spec.json cannot be decoded" in out
+    report = check_dataset(dataset)
+    assert report.sequences[1].figures["usd_camera_error_px"].value is None
+    assert report.sequences[1].figures["format_problems"].value == 2.0
+    # Without it, spec.json's scene is that reference: unreadable, the check cannot be made (exit 2).
+    (seq / STATIC_SCENE_FILE).unlink()
     assert main([str(dataset)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "000001.exr" in err and "Traceback" not in err
+    assert "spec.json: expected valid JSON" in capsys.readouterr().err
+    shutil.copy(dataset / "seq_00000" / "spec.json", seq / "spec.json")
+    for name in ("meta.json", "camera.npz", "people.npz"):
+        damaged = dataset / "seq_00000" / name
+        keep = damaged.read_bytes()
+        damaged.write_bytes(keep[:20])
+        assert main([str(dataset)]) == 2, name
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("hcm-check: error: ") and name in err[0], err
+        damaged.write_bytes(keep)
 
 
 def test_changed_pose_fails_body_model_check(dataset):
@@ -315,3 +361,51 @@ def test_checker_and_generator_use_the_same_visibility_tolerance():
     from generator import check, groundtruth
 
     assert check.BODY_TOLERANCE == groundtruth.BODY_THICKNESS
+
+
+def test_own_projection_agrees_with_the_generators():
+    """hcm-check's pinhole (written from docs/conventions.md) and hcm.geometry's, on random cameras with
+    per-frame K (skew, off-centre principal point) and points on both sides of the camera."""
+    rng = np.random.default_rng(11)
+    n_t, n = 6, 200
+    K = np.zeros((n_t, 3, 3))
+    K[:, 0, 0], K[:, 1, 1] = rng.uniform(200, 900, n_t), rng.uniform(200, 900, n_t)
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2], K[:, 2, 2] = rng.normal(0, 2, n_t), rng.uniform(0, 640, n_t), \
+        rng.uniform(0, 360, n_t), 1.0
+    R_cw = axis_angle_to_matrix(rng.standard_normal((n_t, 3)))
+    t_cw = rng.normal(0, 3, (n_t, 3))
+    X = rng.normal(0, 5, (n_t, n, 3))
+    uv, z = pinhole_project(X, K, R_cw, t_cw)
+    uv_ref, z_ref = project_points(X, K, R_cw, t_cw)
+    assert 0.2 < (z <= 0).mean() < 0.8  # both sides are exercised
+    assert np.allclose(z, z_ref, rtol=0, atol=1e-12)
+    assert np.array_equal(np.isnan(uv), np.isnan(uv_ref)) and np.isnan(uv[z <= 0]).all()
+    front = z > 1e-3  # far from the pole, where both round alike
+    assert np.allclose(uv[front], uv_ref[front], rtol=1e-9, atol=1e-9)
+
+
+def test_projection_bug_shared_with_the_generator_is_caught(dataset, monkeypatch):
+    """A half-pixel slip in hcm.geometry's projection, written into joints_2d as a generator using it
+    would write them: hcm-check projects on its own, so it sees the 0.5 px (it used hcm.geometry's and
+    saw 0 before)."""
+    import generator.check
+    import hcm.geometry
+
+    good = hcm.geometry.project_points
+
+    def slipped(points_world, K, R_cw, t_cw):
+        uv, z = good(points_world, K, R_cw, t_cw)
+        return uv + np.array([0.5, 0.0]), z
+
+    monkeypatch.setattr(hcm.geometry, "project_points", slipped)
+    monkeypatch.setattr(generator.check, "project_points", slipped, raising=False)
+    seq_dir = dataset / "seq_00000"
+    seq = read_sequence(seq_dir)
+    c = seq.camera
+    changes = {f"p{p.index}_joints_2d": (lambda _old, p=p: slipped(p.joints_world, c.K[p.frames], c.R_cw[p.frames],
+                                                                    c.t_cw[p.frames])[0]) for p in seq.people}
+    _rewrite_npz(seq_dir / "people.npz", **changes)
+    report = check_dataset(dataset)
+    fig = report.sequences[0].figures["joints_2d_error_px"]
+    assert fig.value == pytest.approx(0.5, abs=1e-6) and not fig.passed
+    assert report.sequences[1].ok

@@ -17,7 +17,11 @@ def test_demo_runs_the_whole_pipeline(tmp_path, capsys):
     board = (root / "board.md").read_text()
     assert "HybrIK + SLAM (direct)" in board and "PACE (10 steps a stage)" in board
     assert "PACE: 10 steps a stage (the paper: 500)" in out
-    # The direct baseline on simulated perception: errors of the paper's order, not zero, not absurd.
-    assert 20 < res["overall"]["PA-MPJPE"] < 200
-    assert res["overall"]["ATE"] < 2000
+    with capsys.disabled():  # the figures the bounds below come from (pytest -s)
+        print("\ndemo, direct:", {k: round(v, 2) for k, v in res["overall"].items() if v is not None})
+    # The direct baseline on the demo's seeded data: measured PA-MPJPE 61.61 mm and ATE 19.56 mm at this
+    # commit (pytest -s, one run of 284 s). Bounds: PA-MPJPE ±10%, ATE ±25% (2 cm over two sequences: a
+    # relative bound wider for the smaller figure); the old 20-200 mm and < 2000 mm held any noise level.
+    assert 55.0 < res["overall"]["PA-MPJPE"] < 68.0
+    assert 14.5 < res["overall"]["ATE"] < 24.5
     assert res["counts"]["sequences"] == 2

@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -95,6 +96,48 @@ def test_missing_folders(tmp_path, tiny_dataset, capsys):
     assert main([str(tmp_path), "--gt", str(tmp_path / "no_gt")]) == 2
     assert "expected a dataset folder with index.json" in capsys.readouterr().err
     assert main([str(tmp_path), "--gt", str(root), "--chunk", "1"]) == 2
+
+
+def _edit_index(root: Path, edit) -> None:
+    index = json.loads((root / "index.json").read_text())
+    edit(index["sequences"])
+    (root / "index.json").write_text(json.dumps(index))
+
+
+@pytest.mark.parametrize("case", ["lists a sequence without a folder", "leaves out a sequence folder",
+                                  "not JSON", "sequences not a list"])
+def test_a_broken_dataset_index_is_blamed_on_the_dataset(noisy_predictions, tiny_dataset, capsys, case):
+    """Issue 16: a broken index.json was reported as a missing or unknown prediction; the one line names
+    the dataset's index.json (and its key), never the predictions, also through PRED/method.json."""
+    root, _ = tiny_dataset
+    if case == "lists a sequence without a folder":  # index and predictions agree, the folder is gone
+        _edit_index(root, lambda seqs: seqs.append(dict(seqs[0], name="seq_00007")))
+        (noisy_predictions / "seq_00007.npz").write_bytes((noisy_predictions / "seq_00000.npz").read_bytes())
+        (noisy_predictions / "seq_00001.npz").unlink()
+        shutil.rmtree(root / "seq_00001")
+        expected = ["key 'sequences': expected a folder for every sequence listed, got no such folder for 'seq_00001'",
+                    "expected a folder for every sequence listed, got no such folder for 'seq_00007'"]
+    elif case == "leaves out a sequence folder":
+        _edit_index(root, lambda seqs: seqs.pop(1))
+        expected = ["key 'sequences': expected every sequence folder of the dataset, got none for 'seq_00001'"]
+    elif case == "not JSON":
+        (root / "index.json").write_text("{broken")
+        expected = ["expected valid JSON"]
+    else:
+        index = json.loads((root / "index.json").read_text())
+        index["sequences"] = 5
+        (root / "index.json").write_text(json.dumps(index))
+        expected = ["key 'sequences': expected a list of objects"]
+    atomic.write_json(noisy_predictions / "method.json", {"method": "m", "dataset": str(root)})
+    for args in (["--gt", str(root)], []):
+        assert main([str(noisy_predictions), *args]) == 2
+        err = [ln for ln in capsys.readouterr().err.strip().splitlines() if "scoring against" not in ln]
+        assert len(err) == len(expected), err
+        for want in expected:
+            assert any(want in line for line in err), (want, err)
+        for line in err:
+            assert line.startswith(f"hcm-eval: error: {root / 'index.json'}: "), line
+            assert str(noisy_predictions) not in line, line
 
 
 @pytest.mark.parametrize("args, message", [

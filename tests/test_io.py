@@ -283,3 +283,49 @@ def test_a_text_file_named_npz_and_a_file_named_as_a_folder_are_told_as_such(tmp
         Dataset(text)
     with pytest.raises(FormatError, match=r"nope: expected a dataset folder with index.json, got no such folder"):
         Dataset(tmp_path / "nope")
+
+
+@pytest.mark.parametrize("relative, why", [
+    ("/etc/passwd", "the absolute path"), ("../x.usd", "which leaves it"), ("a/../../x.usd", "which leaves it"),
+    (".", "the folder itself"), ("a/..", "the folder itself"), ("", "''"), ("a\0b", "'a"), (None, "None"),
+    (3, "3"),
+])
+def test_resolve_inside_refuses_what_leaves_the_folder(tmp_path, relative, why):
+    from hcm.io.validate import resolve_inside
+
+    with pytest.raises(FormatError) as err:
+        resolve_inside(tmp_path, relative, file="spec.json", key="scene.path")
+    msg = str(err.value)
+    assert msg.startswith(f"spec.json: key 'scene.path': expected a relative path inside {tmp_path}, got "), msg
+    assert why in msg.split(", got ", 1)[1] and "\n" not in msg
+
+
+def test_resolve_inside_joins_names_that_stay_inside(tmp_path):
+    from hcm.io.validate import resolve_inside
+
+    assert resolve_inside(tmp_path, "city.usd", file="f", key="k") == tmp_path / "city.usd"
+    assert resolve_inside(tmp_path, "./cmu/../cmu/01_01.npz", file="f", key="k") == tmp_path / "cmu" / "01_01.npz"
+
+
+def test_openexr_prints_nothing_of_its_own_on_a_damaged_file(tmp_path, capfd):
+    """Issue 16: OpenEXR's own lines reached the terminal (its C core on fd 2, its binding on stdout).
+    A damaged depth file gives the project's one-line FormatError, the library's reason in it, and
+    nothing on stdout or stderr; a good file reads back with nothing printed either."""
+    from hcm.io.frames import read_depth_exr, write_depth_exr
+
+    depth = np.random.default_rng(0).uniform(1, 9, (200, 300)).astype(np.float32)
+    write_depth_exr(tmp_path / "d.exr", depth)
+    data = (tmp_path / "d.exr").read_bytes()
+    (tmp_path / "cut.exr").write_bytes(data[:30000])
+    with pytest.raises(FormatError) as err:
+        read_depth_exr(tmp_path / "cut.exr")
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'cut.exr'}: expected a readable OpenEXR file, got ") and "\n" not in msg
+    assert "(OpenEXR: (EXR_ERR_BAD_CHUNK_LEADER)" in msg  # the library's own reason, in the one line
+    np.testing.assert_array_equal(read_depth_exr(tmp_path / "d.exr"), depth)
+    # The generator's reader of Blender's passes too (generator/render/depth.py).
+    from generator.render.depth import read_exr_depth
+
+    with pytest.raises(FormatError, match=r"cut.exr: expected a readable OpenEXR file, .*\(OpenEXR: "):
+        read_exr_depth(tmp_path / "cut.exr")
+    assert capfd.readouterr() == ("", "")

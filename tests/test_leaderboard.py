@@ -215,3 +215,51 @@ def test_relative_dataset_path_found_beside_the_results(board_inputs, tmp_path):
     assert main([str(board_inputs["root"] / "rel.json"), "--out", str(tmp_path / "b.html"),
                  "--max-plot-sequences", "1"]) == 0
     assert (tmp_path / "b.html").read_text().count('<img class="trajectory"') == 1
+
+
+def test_a_board_builds_from_another_folder_than_hcm_eval_ran_in(board_inputs, tmp_path, monkeypatch, capsys):
+    """Issue 16: results.json stored the paths as given (relative), so the HTML board only worked from
+    the folder hcm-eval ran in. They are stored absolute; an old file's relative paths still work from
+    the folder it was made in."""
+    from evaluation.cli import main as eval_main
+
+    work = tmp_path / "work"
+    shutil.copytree(board_inputs["root"] / "gt", work / "gt")
+    shutil.copytree(board_inputs["root"] / "good", work / "good")
+    monkeypatch.chdir(work)
+    assert eval_main(["good", "--gt", "gt", "--out", "results/good.json", "--bootstrap", "20", "--workers", "1"]) == 0
+    config = json.loads((work / "results" / "good.json").read_text())["config"]
+    assert config["gt"] == str((work / "gt").resolve()) and config["predictions"] == str((work / "good").resolve())
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    capsys.readouterr()
+    assert main([str(work / "results" / "good.json"), "--out", "b.html", "--max-plot-sequences", "1"]) == 0, \
+        capsys.readouterr().err
+    assert (elsewhere / "b.html").read_text().count('<img class="trajectory"') == 1
+    # A results file written before (relative paths) is read as it was: from the folder it was made in.
+    old = json.loads((work / "results" / "good.json").read_text())
+    old["config"].update(gt="gt", predictions="good")
+    write_json(work / "results" / "old.json", old, sort_keys=False)
+    monkeypatch.chdir(work)
+    assert main([str(work / "results" / "old.json"), "--out", str(elsewhere / "old.html"),
+                 "--max-plot-sequences", "1"]) == 0
+
+
+def test_markdown_board_escapes_names_as_the_html_board_does(board_inputs, tmp_path):
+    """Issue 16: a method name holding <script> was written raw into board.md (the HTML board escapes
+    it). Names reach the Markdown as literal text: HTML as entities, no emphasis, link or code, no extra
+    cell or row."""
+    evil = json.loads(board_inputs["files"][1].read_text()) | {
+        "method": "<script>alert(1)</script> | *x* [l](javascript:y) `c`\nnext", "stage": "<b>s</b>_1_"}
+    write_json(tmp_path / "evil.json", evil, sort_keys=False)
+    assert main([str(board_inputs["files"][0]), str(tmp_path / "evil.json"), "--out", str(tmp_path / "b.md")]) == 0
+    md = (tmp_path / "b.md").read_text()
+    assert "<" not in md and ">" not in md and "&lt;script&gt;alert(1)&lt;/script&gt;" in md
+    assert r"\*x\*" in md and r"\[l\](javascript:y)" in md and r"\`c\`" in md and r"&lt;b&gt;s&lt;/b&gt;\_1\_" in md
+    lines = md.splitlines()
+    start = lines.index(next(ln for ln in lines if ln.startswith("| method |")))
+    rows = [re.split(r"(?<!\\)\|", ln.strip().strip("|")) for ln in lines[start + 2:start + 4]]
+    assert all(len(r) == 2 + len(PAPER_METRICS) for r in rows), rows  # "\|" splits no cell
+    assert not lines[start + 4].startswith("|") and "next" in lines[start + 3]  # no extra row
+    assert "seq_00000" in md  # an underscore inside a word stays as it is

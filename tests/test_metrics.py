@@ -146,8 +146,19 @@ def test_foot_sliding_counts_only_contact_frames():
 
 
 def test_jitter_of_smooth_quadratic_is_zero():
-    gt = person(n=20)
-    assert M.jitter(gt, gt, np.arange(20)).size == 17
+    """Third differences vanish on a trajectory quadratic in time (and a Sim(3) keeps it quadratic); a cubic
+    term j t³/6 on every joint has third difference j at every frame."""
+    t = np.arange(20.0)[:, None, None]
+    base = person(n=1)[0]
+    quad = base + t * np.array([0.03, 0.01, 0.0]) + t**2 * np.array([0.0, 0.002, 0.001])
+    rng = np.random.default_rng(4)
+    err = M.jitter(sim(quad, *random_sim3(rng)), quad, np.arange(20))
+    assert err.shape == (17,) and np.allclose(err, 0, atol=1e-9)
+    j = np.array([3e-4, -2e-4, 6e-4])  # |j| = 0.7 mm/frame³
+    cubic = quad + t**3 / 6 * j
+    # The WA fit maps the Sim(3) copy back onto the ground truth exactly: JITTER is the truth's own |j|.
+    err = M.jitter(sim(cubic, *random_sim3(rng)), cubic, np.arange(20))
+    assert np.allclose(err, 0.7, atol=1e-6)
 
 
 def test_rte_hand_case_and_short_paths():
@@ -156,8 +167,11 @@ def test_rte_hand_case_and_short_paths():
     gt[:, :, 1] = np.linspace(0, 0.1, 24)
     pred = gt.copy()
     pred[:, 0, 1] += np.array([0, 0, 0.1, 0, 0])  # one 10 cm root spike
+    # The ground-truth root runs along x, so the SE(3) fit is fixed up to a turn about x, which keeps each
+    # point's distance from the line. The predicted root's centroid is 2 cm off it (0.1 m / 5), so after the
+    # fit the spike frame is 8 cm off and the other four 2 cm: of the 2 m path, 4% and 1%.
     err = M.rte(pred, gt)
-    assert err.shape == (5,) and err.max() < 5.0 and err.max() > 2.0  # ≤ 10 cm / 2 m = 5 %
+    assert np.allclose(err, [1.0, 1.0, 4.0, 1.0, 1.0], rtol=0, atol=1e-9)
     assert M.rte(gt[:1].repeat(5, 0), gt[:1].repeat(5, 0)).size == 0  # standing still: left out
 
 
@@ -175,6 +189,96 @@ def test_ate_hand_cases():
     assert M.ate(sim(C, s, R, t), C, with_scale=False).mean() > 10  # ATE-S sees the scale
     assert np.allclose(M.ate(sim(C, 1.0, R, t), C, with_scale=False), 0, atol=1e-6)
     assert np.allclose(M.cam_accel(sim(C, s, R, t), C), 0, atol=1e-6)
+
+
+def thue_morse(n: int) -> np.ndarray:
+    """±1 signs of the Thue–Morse sequence; its first 2^k terms sum to zero against every polynomial in the
+    frame index of degree < k (8 terms: up to quadratics, 16: up to cubics)."""
+    return np.array([(-1.0) ** bin(i).count("1") for i in range(n)])
+
+
+def centred_on(body: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Joints ``(T, J, 3)`` moved so that each frame's joint centroid is ``path[t]``."""
+    return body - body.mean(axis=1, keepdims=True) + path[:, None]
+
+
+def wobbled_fit(gt: np.ndarray, h: float, direction: list[float]) -> tuple[np.ndarray, float]:
+    """The hand case of the WA-type metrics: ``pred = gt + e`` with ``e_t = h·TM(t)·direction`` the same on
+    every point of frame t, where TM is orthogonal to the (polynomial) path of the frames' centroids. Then
+    Σe = 0 and Σ (g − ḡ) eᵀ = 0, so the cross-covariance is Σ (g − ḡ)(g − ḡ)ᵀ, symmetric positive: Umeyama
+    gives R = I, s = G / (G + Σ|e|²) with G = Σ|g − ḡ|², t = (1 − s) ḡ. Returns e and s."""
+    d = np.asarray(direction, float)
+    e = np.broadcast_to(h * thue_morse(len(gt)).reshape(-1, *([1] * (gt.ndim - 1))) * d / np.linalg.norm(d),
+                        gt.shape)
+    G = ((gt - gt.reshape(-1, 3).mean(0)) ** 2).sum()
+    return e, G / (G + (e**2).sum())
+
+
+def test_wa_mpjpe_hand_case():
+    """After the fit s(g + e) + (1 − s) ḡ, each joint is off by s e − (1 − s)(g − ḡ)."""
+    t = np.arange(16.0)[:, None]
+    path = np.array([1.0, 2.0, 0.9]) + t * [0.04, 0.01, 0] + t**2 * [0, 0.002, 0] + t**3 * [0, 0, 1e-4]
+    gt = centred_on(person(n=16), path)
+    e, s = wobbled_fit(gt, 0.1, [0, 0.6, 0.8])
+    expected = np.linalg.norm(s * e - (1 - s) * (gt - gt.reshape(-1, 3).mean(0)), axis=-1).mean(-1) * 1000
+    # Not a no-op of the scale: s = 0.979 and the frames' errors span 89.7-105.5 mm about h = 100 mm (measured).
+    assert 0.97 < s < 0.99 and np.ptp(expected) > 10
+    rng = np.random.default_rng(5)
+    pred = sim(gt + e, *random_sim3(rng))
+    assert np.allclose(M.wa_mpjpe(pred, gt), expected, rtol=0, atol=1e-6)
+    fast = all_human(pred, gt)
+    assert np.allclose(fast["WA-MPJPE"], expected, rtol=0, atol=1e-6)
+
+
+def test_wa_mpjpe100_hand_case():
+    """Chunks of 8 on 20 frames: [0, 8) is the wobble case of WA-MPJPE on its own centroid path, [8, 16) and
+    the 4-frame tail are each an exact Sim(3) of the truth, a different one each (0 after their own fits)."""
+    t = np.arange(20.0)[:, None]
+    gt = centred_on(person(n=20), np.array([0.5, -1.0, 0.9]) + t * [0.05, 0.02, 0] + t**2 * [0, 0.003, 0.001])
+    e, s = wobbled_fit(gt[:8], 0.05, [1, 0, 0])
+    first = np.linalg.norm(s * e - (1 - s) * (gt[:8] - gt[:8].reshape(-1, 3).mean(0)), axis=-1).mean(-1) * 1000
+    rng = np.random.default_rng(6)
+    pred = np.concatenate([gt[:8] + e, sim(gt[8:16], *random_sim3(rng)), sim(gt[16:], *random_sim3(rng))])
+    expected = np.r_[first, np.zeros(12)]
+    assert np.allclose(M.wa_mpjpe_chunked(pred, gt, chunk=8), expected, rtol=0, atol=1e-6)
+    fast = M.human_metrics(pred, gt, np.arange(20), np.ones((20, 24), bool), chunk=8)
+    assert np.allclose(fast["WA-MPJPE100"], expected, rtol=0, atol=1e-6)
+    assert M.wa_mpjpe(pred, gt).mean() > 100  # one fit for the whole track cannot undo three
+
+
+def test_rte_hand_case_of_a_scaled_path():
+    """A root path scaled 2× about its centroid: the best rigid fit is the identity (the cross-covariance is
+    symmetric positive), leaving |g − ḡ| at each frame, in % of the truth's path length."""
+    t = np.linspace(0, 1, 30)[:, None]
+    root = np.hstack([2 * t, np.sin(3 * t), 0.3 * t**2])  # not in a line: a unique rotation
+    body = person(n=30)
+    gt = body - body[:, :1] + root[:, None]  # the pelvis on it
+    mu = gt[:, 0].mean(0)
+    pred = 2 * (gt - mu) + mu
+    length = np.linalg.norm(np.diff(gt[:, 0], axis=0), axis=-1).sum()
+    expected = 100 * np.linalg.norm(gt[:, 0] - mu, axis=-1) / length
+    rng = np.random.default_rng(7)
+    assert np.allclose(M.rte(sim(pred, *random_sim3(rng, scale=False)), gt), expected, rtol=0, atol=1e-9)
+
+
+def test_cam_accel_hand_cases():
+    # Static camera: a translation-only fit leaves second differences as they are; a prediction that
+    # accelerates from rest by a has |a| at every frame.
+    C = np.tile([1.0, 2.0, 1.6], (12, 1))
+    a = np.array([0.002, -0.001, 0.002])  # |a| = 3 mm/frame²
+    pred = C + 0.5 * np.arange(12.0)[:, None] ** 2 * a + 0.3
+    assert np.allclose(M.cam_accel(pred, C), 3.0, rtol=0, atol=1e-9)
+    # A moving camera on a cubic path, wobbled by h·TM(t): after the fit s(g + e) + (1 − s) ḡ the error of the
+    # second differences is s Δ²e − (1 − s) Δ²g.
+    t = np.arange(16.0)[:, None]
+    gt = np.array([0.0, -3.0, 1.5]) + t * [0.05, 0.02, 0] + t**2 * [0, 0.004, 0.001] + t**3 * [1e-4, 0, 0]
+    e, s = wobbled_fit(gt, 0.02, [0.3, 0.4, 1.2])
+    d2 = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
+    expected = np.linalg.norm(s * d2(e) - (1 - s) * d2(gt), axis=-1) * 1000
+    # |Δ²e| is 2h or 4h, 40 or 80 mm/frame², times s = 0.9984: 39.93 to 79.88 (measured).
+    assert 0.998 < s < 0.999 and 39.9 < expected.min() and expected.max() < 79.9
+    rng = np.random.default_rng(8)
+    assert np.allclose(M.cam_accel(sim(gt + e, *random_sim3(rng)), gt), expected, rtol=0, atol=1e-6)
 
 
 def test_static_camera_uses_translation_only():
@@ -209,6 +313,43 @@ def test_ate_equals_evo_ape(seed):
     for with_scale in (True, False):
         ours = M.ate(pred_C, gt_C, with_scale=with_scale).mean() / 1000
         assert abs(ours - evo_ate(pred_C, gt_C, with_scale=with_scale)) < 1e-6
+
+
+def evo_fit(pred: np.ndarray, gt: np.ndarray, *, with_scale: bool) -> np.ndarray:
+    """``pred`` after evo's Umeyama fit of all its points onto ``gt``'s."""
+    R, t, c = umeyama_alignment(pred.reshape(-1, 3).T, gt.reshape(-1, 3).T, with_scale=with_scale)
+    return c * pred @ R.T + t
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_wa_rte_and_cam_accel_equal_evo(seed):
+    """WA-MPJPE, WA-MPJPE100, RTE and CAM ACCEL against evo: its Umeyama fit (all joints of all frames, of
+    each chunk, SE(3) of the root path) and its Sim(3) trajectory alignment for the camera, then the
+    metric's error written out from docs/metrics.md."""
+    rng = np.random.default_rng(seed)
+    n, chunk = int(rng.integers(20, 90)), int(rng.integers(5, 40))  # 20 frames walk 0.8 m, over RTE's 0.5 m
+    gt = person(seed % 5, n=n)
+    pred = sim(gt + 0.03 * rng.standard_normal(gt.shape), *random_sim3(rng))
+    mpjpe = lambda p, g: np.linalg.norm(p - g, axis=-1).mean(-1) * 1000  # noqa: E731
+    assert np.allclose(M.wa_mpjpe(pred, gt), mpjpe(evo_fit(pred, gt, with_scale=True), gt), rtol=0, atol=1e-6)
+    ref100 = np.concatenate([mpjpe(evo_fit(pred[sl], gt[sl], with_scale=True), gt[sl])
+                             for sl in M.chunk_slices(n, chunk)])
+    assert np.allclose(M.wa_mpjpe_chunked(pred, gt, chunk=chunk), ref100, rtol=0, atol=1e-6)
+    root = evo_fit(pred[:, 0], gt[:, 0], with_scale=False)
+    length = np.linalg.norm(np.diff(gt[:, 0], axis=0), axis=-1).sum()
+    assert np.allclose(M.rte(pred, gt), 100 * np.linalg.norm(root - gt[:, 0], axis=-1) / length, rtol=0, atol=1e-9)
+    fast = M.human_metrics(pred, gt, np.arange(n), np.ones((n, 24), bool), chunk=chunk)
+    assert np.allclose(fast["WA-MPJPE100"], ref100, rtol=0, atol=1e-6)
+    # CAM ACCEL: evo's trajectory alignment with scale, then second differences of the centres.
+    gt_C = trajectory(rng, n=n)
+    pred_C = sim(gt_C + 0.02 * rng.standard_normal(gt_C.shape), *random_sim3(rng))
+    ref, est = (evo_trajectory.PoseTrajectory3D(positions_xyz=C, orientations_quat_wxyz=np.tile([1.0, 0, 0, 0], (n, 1)),
+                                                timestamps=np.arange(n, dtype=float)) for C in (gt_C, pred_C))
+    est.align(ref, correct_scale=True)
+    d2 = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
+    expected = np.linalg.norm(d2(est.positions_xyz) - d2(gt_C), axis=-1) * 1000
+    assert np.allclose(M.cam_accel(pred_C, gt_C), expected, rtol=0, atol=1e-6)
 
 
 def test_pa_mpjpe_equals_evo_umeyama_per_frame(rng):

@@ -258,6 +258,25 @@ def test_bvh_round_trip(tmp_path):
         np.testing.assert_allclose(back.transl, m.transl, atol=1e-6)
 
 
+def test_bvh_round_trip_keeps_every_frame(tmp_path):
+    """300 frames written are 300 frames read (issue 16: 299 came back). The writer's frame time reads
+    back as exactly 1/fps; a file with a rounded frame time (9 decimals, as the writer used to write)
+    is still read at its rate, not resampled to one frame fewer."""
+    m = put_on_ground(random_motion(np.random.default_rng(3), T=300, fps=30.0, scale=0.6), REST, floor_z=0.0)
+    path = tmp_path / "long.bvh"
+    write_bvh(path, m, REST)
+    back = load_bvh(path, rest_joints=REST, floor_z=0.0, level=False)
+    assert back.n_frames == 300 and back.fps == 30.0
+    np.testing.assert_allclose(back.transl, m.transl, atol=1e-6)
+    text = path.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("Frame Time:"))
+    assert float(line.split(":", 1)[1]) == 1.0 / 30.0  # the shortest repr: exact
+    path.write_text(text.replace(line, "Frame Time: 0.033333333"))
+    back = load_bvh(path, rest_joints=REST, floor_z=0.0, level=False)
+    assert back.n_frames == 300 and back.fps == 30.0
+    np.testing.assert_allclose(axis_angle_to_matrix(back.body_pose), axis_angle_to_matrix(m.body_pose), atol=1e-6)
+
+
 def test_bvh_unknown_joint_and_truncation(tmp_path):
     frames = np.zeros((2, N_CHANNELS)).tolist()
     text = _small_cmu_bvh(frames)

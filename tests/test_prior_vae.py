@@ -19,10 +19,12 @@ from baselines.prior.vae import (
 from hcm.errors import FormatError, HCMInputError
 from hcm.torch_geometry import axis_angle_to_matrix
 
-# Round-trip MPJPE (mm) bound of the shipped weights on one held-out procedural test clip: the issue's
-# target. docs/prior.md reports benchmarks/prior.py: 13.4 mm mean and 20.6 mm p90 over 72 test windows
-# (this clip: 6.2 mm); the 2100-step weights shipped before were at 60 mm, an untrained decoder ~400 mm.
-SHIPPED_ROUNDTRIP_MM = 25.0
+# Round-trip MPJPE (mm) of the shipped weights on one held-out procedural test clip: measured 6.195 mm at
+# this commit (CPU), held to 5.5-7.0 mm (about ±12%), so that a change of the weights, the windows or the
+# decoding moves it out. The target was 25 mm; docs/prior.md reports benchmarks/prior.py: 13.4 mm
+# mean and 20.6 mm p90 over 72 test windows; the 2100-step weights shipped before were at 60 mm, an
+# untrained decoder ~400 mm.
+SHIPPED_ROUNDTRIP_MM = (5.5, 7.0)
 
 
 def _windows(n: int = 3, w: int = 128, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -142,7 +144,8 @@ def test_shipped_weights_reconstruct_a_held_out_test_clip(shipped):
     err = roundtrip_mpjpe(shipped, ws)
     assert torch.isfinite(err).all()
     print(f"shipped round trip on {motion.id}: {float(err.mean()):.1f} mm")
-    assert float(err.mean()) < SHIPPED_ROUNDTRIP_MM, float(err.mean())
+    lo, hi = SHIPPED_ROUNDTRIP_MM
+    assert lo < float(err.mean()) < hi, float(err.mean())
 
 
 def test_bad_weights_files_are_refused(tmp_path: Path):

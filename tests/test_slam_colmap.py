@@ -105,13 +105,18 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     obs = read_observations(obs_dir / SEQ, n_frames=seq.n_frames)
     slam = obs.slam
     assert obs.meta["slam"]["source"].startswith("COLMAP")
-    assert slam.registered.mean() >= 0.8
+    # 40 of 40 frames registered in each of 3 runs at this commit and the benchmark's 2; bound 38 of 40.
+    assert slam.registered.mean() >= 0.95
     assert np.allclose(slam.R_wc[0], np.eye(3), atol=1e-9) and np.allclose(slam.t_wc[0], 0.0, atol=1e-9)
     C_gt = seq.camera.centers
     reg = slam.registered
     ate_m = ate(slam.t_wc[reg], C_gt[reg], with_scale=True).mean() / 1000.0  # the evaluator's Sim(3) ATE
     path = path_length(C_gt)
-    assert ate_m < 0.05 * path, (ate_m, path)
+    print(f"\nCOLMAP on {SEQ}: {slam.registered.sum()} of {len(reg)} frames registered, ATE {ate_m * 1000:.1f} mm "
+          f"= {100 * ate_m / path:.3f}% of the {path:.2f} m path")
+    # Measured 0.169%, 0.159% and 0.156% of the path in 3 runs at this commit (COLMAP is not byte-repeatable; the
+    # benchmark's 2 runs: 0.1%). Bound 0.5%: three times the largest seen, a fifth of the arc clip's 2.5%.
+    assert ate_m < 0.005 * path, (ate_m, path)
     # The points, seen from the SLAM cameras with the dataset's intrinsics, land on their observations
     # (pixel centres at integers: a half-pixel slip of the COLMAP boundary would show here).
     f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
@@ -119,8 +124,13 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     K = seq.camera.K[f]
     uv = np.stack([K[:, 0, 0] * X[:, 0] / X[:, 2] + K[:, 0, 2], K[:, 1, 1] * X[:, 1] / X[:, 2] + K[:, 1, 2]], -1)
     err = np.linalg.norm(uv - slam.point_obs[:, 2:], axis=1)
-    assert len(err) > 1000 and np.median(err) < 1.0
-    assert abs(np.median(uv - slam.point_obs[:, 2:], axis=0)).max() < 0.1
+    print(f"reprojection: {len(err)} observations, median {np.median(err):.3f} px, bias "
+          f"{np.round(np.median(uv - slam.point_obs[:, 2:], axis=0), 4)} px")
+    # Measured (2 runs at this commit) 33,625 and 33,626 observations, median 0.309 px, bias under 0.001 px;
+    # bounds 20,000, 0.5 px and 0.02 px
+    # (a half-pixel slip of the boundary would be a bias of 0.5 px).
+    assert len(err) > 20000 and np.median(err) < 0.5
+    assert abs(np.median(uv - slam.point_obs[:, 2:], axis=0)).max() < 0.02
     # No feature of the tracked people: no observation inside a track box.
     for tr in obs.tracks:
         for frame, (x0, y0, x1, y1) in zip(tr.frames, tr.bbox):

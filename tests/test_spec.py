@@ -19,6 +19,7 @@ from generator.spec import (
 from hcm.body import get_body_model
 from hcm.errors import FormatError, HCMInputError
 from hcm.geometry import camera_centers
+from hcm.io.atomic import file_sha256
 
 SMALL = dict(n_frames=24, width=160, height=90, people=(1, 3))
 
@@ -143,6 +144,24 @@ def test_bad_config_and_bad_spec_are_refused(tmp_path):
         read_spec(bad)
 
 
+def test_a_rerun_compares_the_recorded_settings_without_opening_their_paths(tmp_path, capsys):
+    """index.json's generator.config names the --scenes files of the first run: paths from a file. A
+    rerun compares them as recorded; it used to rebuild the config, which checked them on the disk and
+    called a scene file moved since a bad --scenes."""
+    from generator.cli import main as generate_main
+    from hcm.io.dataset import write_index
+
+    out = tmp_path / "ds"
+    moved = str(tmp_path / "moved" / "yard.usda")
+    write_index(out, sequences=[], generator={"name": "hcm-bench", "version": "0",
+                                              "config": {**GeneratorConfig(n_frames=8, width=160, height=90).to_dict(),
+                                                         "scenes": [moved]}})
+    assert generate_main(["--out", str(out), "--n", "1", "--frames", "8", "--resolution", "160x90", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds a dataset made with other settings (scenes: " in err[0] and moved in err[0], err
+    assert sorted(p.name for p in out.iterdir()) == ["index.json"]
+
+
 @pytest.mark.parametrize("name", ["..", ".", "seq_0001/../..", "/tmp/x", "seq_0001", "seq_00001/", "", 3])
 def test_a_spec_name_that_is_not_a_sequence_folder_is_refused_before_anything_is_written(tmp_path, capsys, name):
     from generator.cli import main as generate_main
@@ -163,7 +182,7 @@ def test_a_spec_name_that_is_not_a_sequence_folder_is_refused_before_anything_is
     assert read_spec(bad).name == "seq_123456"
 
 
-def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path):
+def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path, monkeypatch):
     from hcm.motion import save_motion
     from hcm.motion.procedural import sample
 
@@ -179,15 +198,31 @@ def test_motions_from_a_folder_are_windows_of_test_split_files(tmp_path):
     spec = make_spec(config, 0)
     for p in spec.people:
         src = p.motion_source
-        assert src["kind"] == "file" and Path(src["path"]).parent == folder.resolve()
+        # The file by its path inside the --motions folder, not its place (docs/user_scenes.md).
+        assert src["kind"] == "file" and (folder / src["path"]).is_file() and "/" not in src["path"]
         assert 0 <= src["start"] <= 60 - SMALL["n_frames"]
     content = realize(spec)
     assert content.people[0].transl.shape == (SMALL["n_frames"], 3)
-    # A motion file edited after the spec was made is refused, naming the file.
-    path = Path(spec.people[0].motion_source["path"])
+    # Read back from a spec file elsewhere, the files are looked for beside it, then in HCM_ASSET_PATH.
+    monkeypatch.delenv("HCM_ASSET_PATH", raising=False)
+    write_spec(tmp_path / "elsewhere" / "spec.json", spec)
+    with pytest.raises(FormatError, match="motion_source.path.*no such file"):
+        realize(read_spec(tmp_path / "elsewhere" / "spec.json"))
+    monkeypatch.setenv("HCM_ASSET_PATH", str(folder))
+    np.testing.assert_array_equal(realize(read_spec(tmp_path / "elsewhere" / "spec.json")).people[0].transl,
+                                  content.people[0].transl)
+    # A path that climbs out of the folders is refused, whatever it names.
+    d = spec.to_dict()
+    d["people"][0]["motion_source"]["path"] = "../" + folder.name + "/" + spec.people[0].motion_source["path"]
+    (tmp_path / "elsewhere" / "spec.json").write_text(json.dumps(d))
+    with pytest.raises(FormatError, match="people.0.motion_source.path.*which leaves it"):
+        realize(read_spec(tmp_path / "elsewhere" / "spec.json"))
+    # A motion file edited after the spec was made is refused, naming the file and the expected hash only.
+    path = folder / spec.people[0].motion_source["path"]
     path.write_bytes(path.read_bytes() + b"\0")
-    with pytest.raises(HCMInputError, match=path.name):
+    with pytest.raises(HCMInputError, match=path.name) as err:
         realize(spec)
+    assert spec.people[0].motion_source["sha256"] in str(err.value) and file_sha256(path) not in str(err.value)
 
 
 def test_random_cameras_cover_every_heuristic_about_equally():

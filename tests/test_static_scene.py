@@ -193,7 +193,7 @@ def _figures(report: Path) -> dict:
 
 
 @pytest.mark.slow
-def test_a_dataset_travels_without_the_user_scene_file(tmp_path, capsys):
+def test_a_dataset_travels_without_the_user_scene_file(tmp_path, capsys, monkeypatch):
     """Generate a 1-sequence user-scene dataset; perceive and check it; move it to another folder and
     delete the user's .usda; perceive and check again: the same observation bytes (observations.json
     differs by the dataset's path only) and the same hcm-check figures, passing."""
@@ -206,10 +206,12 @@ def test_a_dataset_travels_without_the_user_scene_file(tmp_path, capsys):
     assert r.returncode == 0, r.stderr[-3000:]
     seq = here / "seq_00000"
     assert (seq / STATIC_SCENE_FILE).is_file()
-    assert json.loads((seq / "spec.json").read_text())["scene"]["path"] == str(source.resolve())
+    # The spec names the file, not its place: it is looked for beside the spec or in HCM_ASSET_PATH.
+    assert json.loads((seq / "spec.json").read_text())["scene"]["path"] == "yard.usda"
 
     # The old path, for comparison: without scene_static.npz both tools rebuild the scene from spec.json
-    # through the user's file, and say so.
+    # through the user's file (found through HCM_ASSET_PATH), and say so.
+    monkeypatch.setenv("HCM_ASSET_PATH", str(source.parent))
     old = tmp_path / "old" / "ds"
     shutil.copytree(here, old)
     (old / "seq_00000" / STATIC_SCENE_FILE).unlink()
@@ -219,6 +221,7 @@ def test_a_dataset_travels_without_the_user_scene_file(tmp_path, capsys):
     assert _perceive_and_check(here, tmp_path / "obs_here", tmp_path / "here.json") == (0, 0)
     out = capsys.readouterr().out
     assert out.strip().endswith("PASS") and "NOTE" not in out
+    monkeypatch.delenv("HCM_ASSET_PATH")
 
     there = tmp_path / "elsewhere" / "moved"
     there.parent.mkdir()

@@ -14,6 +14,7 @@ import pytest
 
 from generator.scenes.user import ObstacleField, UserScene, classify, load_user_scene
 from hcm.errors import HCMInputError
+from hcm.io.atomic import file_sha256
 
 # Box obstacle of scene A: centre and half extents, world metres (Z up).
 BOX_C = np.array([3.0, 2.0, 1.0])
@@ -253,13 +254,63 @@ def test_round_trip_and_hash_check(files):
     shutil.copy(files / "a_zup.usda", path)
     s = load_user_scene(path, cell=0.5, margin=0.3)
     d = json.loads(json.dumps(s.to_dict()))
-    assert d["sha256"] == s.sha256 and d["cell"] == 0.5 and d["margin"] == 0.3
-    back = UserScene.from_dict(d)
+    # The file by its name in its folder, not by its place (docs/user_scenes.md).
+    assert d["path"] == "copy.usda" and d["sha256"] == s.sha256 and d["cell"] == 0.5 and d["margin"] == 0.3
+    back = UserScene.from_dict(d, search=[files])
     assert back.id == s.id and back.to_dict() == s.to_dict()
     np.testing.assert_array_equal(back.navigable.cells, s.navigable.cells)
     path.write_text(path.read_text() + "\n# edited\n")
-    with pytest.raises(HCMInputError, match="copy.usda"):
-        UserScene.from_dict(d)
+    with pytest.raises(HCMInputError, match="copy.usda") as err:
+        UserScene.from_dict(d, search=[files])
+    # The expected hash only: the hash of what was found would tell the content of any file.
+    assert s.sha256 in str(err.value) and file_sha256(path) not in str(err.value)
+
+
+def _spec_with_scene(folder, scene: dict):
+    """A minimal spec.json (no people) in ``folder/seq_00000`` whose scene is ``scene``."""
+    seq = folder / "seq_00000"
+    seq.mkdir(parents=True)
+    spec = {"schema": "hcm-spec/1", "name": "seq_00000", "index": 0, "dataset_seed": 0, "seed": 0, "n_frames": 24,
+            "fps": 30.0, "width": 160, "height": 90, "body_model": "anny", "scene": scene, "people": [],
+            "camera": {}, "camera_target": 0, "placement": {}, "attempts": []}
+    (seq / "spec.json").write_text(json.dumps(spec))
+    return seq / "spec.json"
+
+
+def test_a_spec_scene_path_opens_no_file_outside_the_search_path(files, tmp_path, capsys, monkeypatch):
+    """A spec's user-scene path is a name looked for in the spec's folder and HCM_ASSET_PATH (issue 16,
+    item 7): an absolute path or a ``..`` never reaches a file elsewhere, and a mismatch names the
+    expected hash only, never that of the file found (it printed the sha256 of a system file)."""
+    from generator.cli import main as generate_main
+    from generator.spec import read_spec, spec_assets
+
+    monkeypatch.delenv("HCM_ASSET_PATH", raising=False)
+    system = files / "system" / "secret.usda"  # stands for /etc/passwd: a readable file outside
+    system.parent.mkdir(exist_ok=True)
+    system.write_text("root:x:0:0\n")
+    good = load_user_scene(files / "a_zup.usda").to_dict()
+    cases = {"absolute": (str(system), "no such file"),
+             "climbs": (f"../../system/{system.name}", "which leaves it"),
+             "beside": (system.name, "a file with other content")}
+    for case, (name, why) in cases.items():
+        spec = _spec_with_scene(tmp_path / case, {**good, "path": name})
+        if case == "beside":
+            shutil.copy(system, spec.parent / system.name)  # the spec's folder holds a file of that name
+        out = tmp_path / case / "out"
+        assert generate_main(["--from-spec", str(spec), "--out", str(out), "--quiet"]) == 2, case
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and str(spec) in err[0] and "key 'scene.path'" in err[0] and why in err[0], (case, err)
+        assert file_sha256(system) not in err[0], case
+        assert not out.exists(), case
+    # Beside the spec, or in a folder of HCM_ASSET_PATH, the right file is found.
+    spec = _spec_with_scene(tmp_path / "found", {**good, "path": "a_zup.usda"})
+    with pytest.raises(HCMInputError, match="HCM_ASSET_PATH"):
+        spec_assets(read_spec(spec))
+    monkeypatch.setenv("HCM_ASSET_PATH", str(files))
+    assert spec_assets(read_spec(spec)) == [files / "a_zup.usda"]
+    monkeypatch.delenv("HCM_ASSET_PATH")
+    shutil.copy(files / "a_zup.usda", spec.parent)
+    assert spec_assets(read_spec(spec)) == [spec.parent / "a_zup.usda"]
 
 
 def test_bad_input(files, tmp_path):

@@ -56,7 +56,7 @@ def _surface(seq_dir: Path | None):
     from generator.spec import read_spec, scene_from_dict
 
     spec = read_spec(seq_dir / "spec.json")
-    return (scene_distance(scene_from_dict(spec.scene)),
+    return (scene_distance(scene_from_dict(spec.scene, search=spec.search, file=spec.file)),
             f"spec.json scene (terrain and obstacles; no {STATIC_SCENE_FILE}: a dataset made before it, "
             "rebuilt through generator.spec)")
 

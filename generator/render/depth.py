@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from hcm.errors import FormatError
+from hcm.io.frames import exr_format_error, library_output
 
 #: Blender's value for "no surface hit" in the Z pass.
 BLENDER_NO_HIT = 1e10
@@ -22,11 +23,17 @@ ID_SCALE = 256.0
 def _channels(path: Path) -> dict[str, np.ndarray]:
     import OpenEXR
 
+    # OpenEXR's own lines (a damaged file) stay off the terminal and go into the one-line error.
+    lines: list[str] = []
     try:
-        parts = OpenEXR.File(str(path)).parts
+        with library_output() as lines:
+            parts = OpenEXR.File(str(path)).parts
+            channels = {name: ch.pixels for part in parts for name, ch in part.channels.items()}
     except Exception as exc:  # OpenEXR raises its own error types
-        raise FormatError(path, None, "a readable OpenEXR file", f"{type(exc).__name__}: {exc}") from None
-    return {name: ch.pixels for part in parts for name, ch in part.channels.items()}
+        raise exr_format_error(path, exc, lines) from None
+    if lines and not channels:  # a cut file: the binding prints its complaint and returns no part
+        raise exr_format_error(path, None, lines)
+    return channels
 
 
 def _depth(path: Path, channels: dict[str, np.ndarray]) -> np.ndarray:

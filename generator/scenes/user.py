@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -354,21 +355,25 @@ class UserScene:
         return [m for m in self.meshes if m.role != "navarea"]
 
     def to_dict(self) -> dict:
-        return {"id": self.id, "family": self.family, "path": str(self.path), "sha256": self.sha256,
+        # The file by its name and hash, not its place: a spec is read back through a search path
+        # (generator/assets.py, docs/user_scenes.md), so a spec cannot make a reader open any file.
+        return {"id": self.id, "family": self.family, "path": self.path.name, "sha256": self.sha256,
                 "cell": self.cell, "margin": self.margin, "max_nav_slope_deg": self.max_nav_slope_deg}
 
     @classmethod
-    def from_dict(cls, d: dict) -> UserScene:
-        """Reload the file ``d`` names; refuses when its content changed since ``to_dict``."""
+    def from_dict(cls, d: dict, *, search: Sequence[str | Path] = (), file: str | Path = "user scene") -> UserScene:
+        """Reload the file ``d`` names from the first folder of ``search`` (then ``HCM_ASSET_PATH``) that
+        holds it with the recorded sha256 (:func:`generator.assets.find_asset`); ``file`` names the spec."""
+        from generator.assets import find_asset
+
         try:
-            path, sha = Path(d["path"]), str(d["sha256"])
+            name, sha = d["path"], d["sha256"]
             params = dict(cell=float(d["cell"]), margin=float(d["margin"]),
                           max_nav_slope_deg=float(d["max_nav_slope_deg"]))
         except (KeyError, TypeError, ValueError) as e:
-            raise HCMInputError(f"user scene dict: malformed ({type(e).__name__}: {e})") from e
-        if path.is_file() and file_sha256(path) != sha:
-            raise HCMInputError(f"{path}: expected the file with sha256 {sha} the scene was made from, "
-                                f"got {file_sha256(path)} (the file changed)")
+            raise HCMInputError(f"{file}: key 'scene': expected a user scene (path, sha256, cell, margin, "
+                                f"max_nav_slope_deg), got {type(e).__name__}: {e}") from None
+        path = find_asset(name, sha, search, file=file, key="scene.path", what="the user scene file")
         return load_user_scene(path, **params)
 
 

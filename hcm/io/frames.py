@@ -10,7 +10,14 @@ Writers go through a temporary name and a rename, so a killed run never leaves h
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
+import io
 import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +42,55 @@ def _tmp(path: Path) -> Path:
     return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
 
 
+@functools.lru_cache(maxsize=1)
+def _libc() -> ctypes.CDLL:
+    return ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def library_output() -> Iterator[list[str]]:
+    """Keep what a C/C++ library prints off the user's terminal during the block; yields a list that
+    holds its lines once the block ends.
+
+    OpenEXR prints on its own when a file is damaged: its C core on file descriptor 2
+    (``t.exr: (EXR_ERR_BAD_CHUNK_LEADER) ...``), its Python binding on ``sys.stdout`` (``Warning:
+    Exception raised reading pixel data ...``), both besides raising. A reader turns the error into its
+    one line and puts the library's last line in it. Both descriptors and both Python streams are
+    redirected (for the few milliseconds of a read, for every thread of the process)."""
+    lines: list[str] = []
+    py_out = io.StringIO()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as sink:
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_out):
+                yield lines
+        finally:
+            with contextlib.suppress(Exception):  # C stdio buffers, before the descriptors go back
+                _libc().fflush(None)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            sink.seek(0)
+            # The binding's summary first, the C core's lines (the specific reason) last.
+            text = py_out.getvalue() + sink.read().decode("utf-8", errors="replace")
+            lines.extend(line.strip() for line in text.splitlines() if line.strip())
+
+
+def exr_format_error(path: Path, exc: Exception | None, lines: list[str]) -> FormatError:
+    """The one-line error of an unreadable EXR: the exception (``None``: the library only printed) and
+    the library's last line (its reason)."""
+    got = f"{type(exc).__name__}: {exc}" if exc is not None else "a damaged file"
+    if lines:
+        last = lines[-1].removeprefix(f"{path}: ").removeprefix(f"{path.name}: ")
+        got += f" (OpenEXR: {last})"
+    return FormatError(path, None, "a readable OpenEXR file", got[:300])
+
+
 def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
     """Write planar depth ``(H, W)`` (float32, metres, ``inf`` = no hit) as a one-channel EXR."""
     import OpenEXR
@@ -45,7 +101,7 @@ def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
         raise ValueError(f"depth: expected shape (H, W), got {depth.shape}")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     tmp = _tmp(path)
-    with OpenEXR.File(header, {"Z": depth}) as f:
+    with library_output(), OpenEXR.File(header, {"Z": depth}) as f:
         f.write(str(tmp))
     os.replace(tmp, path)
 
@@ -57,16 +113,17 @@ def read_depth_exr(path: str | Path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, None, "a depth EXR file", "no such file")
+    lines: list[str] = []
     try:
-        with OpenEXR.File(str(path)) as f:
+        with library_output() as lines, OpenEXR.File(str(path)) as f:
             channels = f.channels()
-            if "Z" not in channels:
-                raise FormatError(path, "Z", "a float32 depth channel 'Z'", f"channels {sorted(channels)}")
-            z = np.array(channels["Z"].pixels)
-    except FormatError:
-        raise
+            z = np.array(channels["Z"].pixels) if "Z" in channels else None
     except Exception as exc:  # OpenEXR raises its own error types
-        raise FormatError(path, None, "a readable OpenEXR file", f"{type(exc).__name__}: {exc}") from None
+        raise exr_format_error(path, exc, lines) from None
+    if z is None and lines and not channels:  # a cut file: the binding printed its complaint, no part came
+        raise exr_format_error(path, None, lines)
+    if z is None:
+        raise FormatError(path, "Z", "a float32 depth channel 'Z'", f"channels {sorted(channels)}")
     if z.dtype != np.float32 or z.ndim != 2:
         raise FormatError(path, "Z", "float32 (H, W)", f"{z.dtype} {z.shape}")
     return z

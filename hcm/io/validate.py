@@ -10,7 +10,7 @@ import json
 import re
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,33 @@ def check_sequence_name(value: Any, file: str | Path, key: str) -> str:
     if not isinstance(value, str) or not SEQUENCE_NAME.fullmatch(value):
         raise FormatError(file, key, "a sequence name: seq_ and five or more digits", repr(value)[:60])
     return value
+
+
+def resolve_inside(base: str | Path, relative: Any, *, file: str | Path, key: str) -> Path:
+    """``base / relative`` for a path ``relative`` read from ``file`` (at ``key``), refused with a
+    :class:`FormatError` unless it is a non-empty relative path that stays inside ``base``.
+
+    Paths read from files are data, not places (docs/formats.md, "Paths read from files"): an absolute
+    path, a ``..`` that climbs out of ``base`` or a NUL byte would let a file's content point a reader
+    anywhere. The check is on the name, not on the disk: a link inside ``base`` is followed, as its owner
+    placed it there. The result is ``base`` joined with the normalised name (``a/./b`` is ``a/b``)."""
+    expected = f"a relative path inside {base}"
+    if not isinstance(relative, str) or not relative or "\0" in relative:
+        raise FormatError(file, key, expected, repr(relative)[:80])
+    rel = PurePosixPath(relative)
+    if rel.is_absolute():
+        raise FormatError(file, key, expected, f"the absolute path {relative[:80]!r}")
+    parts: list[str] = []
+    for part in rel.parts:
+        if part == "..":
+            if not parts:
+                raise FormatError(file, key, expected, f"{relative[:80]!r}, which leaves it")
+            parts.pop()
+        elif part != ".":
+            parts.append(part)
+    if not parts:
+        raise FormatError(file, key, expected, f"{relative[:80]!r}, the folder itself")
+    return Path(base).joinpath(*parts)
 
 
 def check_out_folder(path: str | Path, what: str) -> Path:

@@ -373,7 +373,9 @@ def write_bvh(path: str | Path, motion: Motion, rest_joints: np.ndarray, *, chan
         lines.append(f"{ind}}}")
 
     emit(0, 0)
-    lines += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {1.0 / motion.fps:.9f}"]
+    # The shortest repr reads back as exactly 1/fps: a rounded frame time (0.033333333) read back as
+    # 30.0000003 fps made the resampler drop the last frame (299 of 300).
+    lines += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {1.0 / motion.fps!r}"]
     root = (motion.transl + rest[0]) @ P.T
     order = _dfs_order(children)
     for t in range(motion.n_frames):

@@ -15,6 +15,10 @@ from hcm.conventions import FPS
 from hcm.motion.core import Motion
 
 
+#: Relative difference below which two frame rates are the same (no resampling, frames kept as they are).
+SAME_RATE_TOLERANCE = 1e-6
+
+
 def resample_times(n_frames: int, fps_src: float, fps: float) -> np.ndarray:
     """Times ``(T_new,)`` in seconds of the resampled frames of a clip of ``n_frames``."""
     duration = (n_frames - 1) / fps_src
@@ -36,7 +40,9 @@ def resample(motion: Motion, fps: float = FPS) -> Motion:
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps!r}")
     T = motion.n_frames
-    if abs(motion.fps - fps) < 1e-9 or T == 1:
+    # Rates equal to 1e-6 (relative) are the same rate: file formats round the frame time (BVH files
+    # written with 9 decimals read as 30.0000003 fps), and resampling would drop the last frame.
+    if abs(motion.fps - fps) <= SAME_RATE_TOLERANCE * fps or T == 1:
         return Motion(id=motion.id, source=motion.source, split=motion.split, fps=fps,
                       global_orient=motion.global_orient.copy(), body_pose=motion.body_pose.copy(),
                       transl=motion.transl.copy(), contacts=motion.contacts.copy())
