@@ -103,7 +103,7 @@ class Look:
             c = getattr(self, key)
             try:
                 ok = len(c) == 3 and all(0.0 <= float(v) <= 1.0 for v in c)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # OverflowError: an int too large for a float
                 ok = False
             if not ok:
                 raise FormatError("look", key, "3 linear RGB values in [0, 1]", repr(c))

@@ -252,7 +252,7 @@ class SequenceSpec:
                        d["placement"], list(d["attempts"]), d["body_model"], d["schema"], file=str(file))
         except KeyError as e:
             raise FormatError(file, str(e.args[0]), "a key of the sequence spec", "missing") from None
-        except (TypeError, ValueError, HCMInputError) as e:
+        except (TypeError, ValueError, OverflowError, HCMInputError) as e:  # OverflowError: 1e400 as an int
             raise FormatError(file, None, "a well-formed sequence spec", f"{type(e).__name__}: {e}") from None
 
     def to_json(self) -> str:

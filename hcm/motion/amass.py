@@ -64,6 +64,9 @@ def load_amass(
     rate_key = next((k for k in ("mocap_framerate", "mocap_frame_rate") if k in data), None)
     if rate_key is None:
         raise FormatError(file, "mocap_framerate", "present (or mocap_frame_rate)", "missing")
+    for key in ("poses", "trans", rate_key):  # a string, complex or bool array is no number
+        if data[key].dtype.kind not in "iuf":
+            raise FormatError(file, key, "numbers (dtype float)", str(data[key].dtype))
     poses = np.asarray(data["poses"], dtype=np.float64)
     trans = np.asarray(data["trans"], dtype=np.float64)
     if poses.ndim != 2 or poses.shape[1] not in POSE_WIDTHS or len(poses) < 1:

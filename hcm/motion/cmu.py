@@ -202,7 +202,7 @@ def read_asf(path: str | Path) -> AsfSkeleton:
     )
     bones = [root]
     for n, raw in enumerate(raw_bones):
-        name = raw.get("name", [None])[0]
+        name = (raw.get("name") or [None])[0]  # a 'name' line without a value is no name
         if name is None:
             raise FormatError(file, f":bonedata bone #{n + 1}", "a 'name' field", "none")
         for k in ("direction", "length", "axis"):
@@ -254,6 +254,9 @@ def read_asf(path: str | Path) -> AsfSkeleton:
         raise FormatError(file, ":hierarchy", "every bone attached to the tree", f"no parent for {orphans}")
     # Parents must come before children for a single forward pass.
     order_idx = _topological(parents)
+    if len(order_idx) != len(bones):  # a cycle (a bone its own ancestor, or 'root' given a parent)
+        lost = [names[k] for k in range(len(bones)) if k not in set(order_idx)]
+        raise FormatError(file, ":hierarchy", "a tree rooted at 'root'", f"a cycle through {lost[:4]}")
     remap = {old: new for new, old in enumerate(order_idx)}
     bones = [bones[k] for k in order_idx]
     parents = [-1 if parents[k] < 0 else remap[parents[k]] for k in order_idx]

@@ -121,6 +121,14 @@ def load_motion(path: str | Path) -> Motion:
     missing = [k for k in MOTION_KEYS if k not in data]
     if missing:
         raise FormatError(path, missing[0], "present (motion.npz keys: " + ", ".join(MOTION_KEYS) + ")", "missing")
+    for key in ("id", "source", "split"):
+        if data[key].shape != () or data[key].dtype.kind != "U":
+            raise FormatError(path, key, "a string", f"{data[key].dtype} {data[key].shape}")
+    if data["fps"].shape != () or data["fps"].dtype.kind not in "iuf":
+        raise FormatError(path, "fps", "one number", f"{data['fps'].dtype} {data['fps'].shape}")
+    for key in ("global_orient", "body_pose", "transl"):
+        if data[key].dtype.kind not in "iuf":
+            raise FormatError(path, key, "dtype float", str(data[key].dtype))
     motion = Motion.__new__(Motion)
     motion.id = str(data["id"])
     motion.source = str(data["source"])
