@@ -194,6 +194,27 @@ def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
             assert moved == (name in names), (stage.name, name, moved)
 
 
+def test_camera_transform_report_sees_the_map_collapse_onto_the_camera(tiny_obs):
+    """The stage logs' camera transform: s as the variable has it, and the share of E_PCL's observations
+    in front of their camera, which falls to about none when s shrinks the map onto the cameras (the
+    drift a barely translating camera allows in stages without E_PCL, docs/pace.md)."""
+    import torch
+
+    from baselines.pace.optimize import camera_transform_report
+
+    model = _model(_read(tiny_obs))
+    assert len(model.problem.pcl_frame) > 0
+    start = camera_transform_report(model)
+    assert start["scale"] == pytest.approx(float(np.exp(model.problem.log_s0)), rel=1e-6)
+    assert start["r0_deg"] == 0.0 and start["pcl_in_front"] > 0.9
+    with torch.no_grad():
+        model.vars.log_s.fill_(float(np.log(1e-4)))  # the map shrunk onto the first camera's height
+        model.vars.r0.copy_(torch.tensor([0.0, 0.0, np.deg2rad(10.0)]))
+    shrunk = camera_transform_report(model)
+    assert shrunk["scale"] == pytest.approx(1e-4, rel=1e-4) and shrunk["r0_deg"] == pytest.approx(10.0, abs=1e-4)
+    assert shrunk["pcl_in_front"] < 0.1
+
+
 def test_placement_recovers_scale_height_and_starts_exactly():
     """The camera-frame pelvis carried into the world lands on the people's trajectories: with exact
     inputs (a moving camera in SLAM units, two walkers) the fit gives back s, h0 and each start."""
@@ -256,6 +277,7 @@ def test_every_stage_lowers_the_loss_and_pace_beats_direct(tiny_obs, tmp_path):
     for st in res.log["stages"]:
         assert st["total"][-1] < st["total"][0], st["name"]
         assert len(st["total"]) == st["steps"] + 1
+        assert set(st["camera_transform"]) == {"scale", "h0", "r0_deg", "pcl_in_front"}
     assert sorted(res.extra) == ["stage1", "stage2", "stage3", "stage4"]
     write_prediction(tmp_path / "pace" / "seq_00000.npz", res.prediction)
     write_prediction(tmp_path / "direct" / "seq_00000.npz", direct_sequence(obs))

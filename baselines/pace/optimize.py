@@ -27,10 +27,14 @@ class StageResult:
     seconds: float
     total: list[float] = field(default_factory=list)
     terms: dict[str, list[float]] = field(default_factory=dict)
+    #: The camera transform after the stage (``scale`` s, ``h0`` m, ``r0_deg`` the turn of R0 from its
+    #: initial value), and the share of E_PCL's observations in front of their camera: where a stage
+    #: without E_PCL lets s drift, the map can end up behind the cameras (docs/pace.md).
+    camera_transform: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"name": self.name, "steps": self.steps, "seconds": round(self.seconds, 3), "total": self.total,
-                "terms": self.terms}
+                "terms": self.terms, "camera_transform": self.camera_transform}
 
 
 def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = None) -> StageResult:
@@ -67,7 +71,24 @@ def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = Non
     for p in model.vars.parameters():
         p.requires_grad_(False)
     res.seconds = time.perf_counter() - t0
+    res.camera_transform = camera_transform_report(model)
     return res
+
+
+def camera_transform_report(model: PaceModel) -> dict[str, float]:
+    """``scale``, ``h0``, ``r0_deg`` and ``pcl_in_front`` (share of E_PCL's observations in front of their
+    camera, 1.0 without observations) of the current variables."""
+    v, p, cfg = model.vars, model.problem, model.config
+    with torch.no_grad():
+        out = {"scale": float(torch.exp(v.log_s)), "h0": float(v.h0), "r0_deg": float(torch.rad2deg(v.r0.norm()))}
+        front = 1.0
+        if len(p.pcl_frame):
+            R_wc, t_wc = model.camera()
+            f = p.pcl_frame
+            x_cam = torch.einsum("mji,mj->mi", R_wc[f], model.points_world()[p.pcl_point] - t_wc[f])
+            front = float((x_cam[:, 2] > cfg.pcl_min_depth).to(x_cam.dtype).mean())
+        out["pcl_in_front"] = front
+    return {k: round(val, 6) for k, val in out.items()}
 
 
 def snapshot(model: PaceModel, obs_tracks) -> SequencePrediction:
