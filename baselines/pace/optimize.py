@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from baselines.pace import losses
 from baselines.pace.config import Stage
 from baselines.pace.model import PaceModel
 from hcm.camera import CameraTrajectory
@@ -85,8 +86,8 @@ def camera_transform_report(model: PaceModel) -> dict[str, float]:
         if len(p.pcl_frame):
             R_wc, t_wc = model.camera()
             f = p.pcl_frame
-            x_cam = torch.einsum("mji,mj->mi", R_wc[f], model.points_world()[p.pcl_point] - t_wc[f])
-            front = float((x_cam[:, 2] > cfg.pcl_min_depth).to(x_cam.dtype).mean())
+            _, z = losses.project(model.points_world()[p.pcl_point][:, None], R_wc[f], t_wc[f], p.K[f])
+            front = float((z[:, 0] > cfg.pcl_min_depth).to(z.dtype).mean())  # E_PCL's own depth test
         out["pcl_in_front"] = front
     return {k: round(val, 6) for k, val in out.items()}
 

@@ -12,28 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from hcm.errors import FormatError
-from hcm.io.frames import exr_format_error, library_output
+from hcm.io.frames import read_exr_channels
 
 #: Blender's value for "no surface hit" in the Z pass.
 BLENDER_NO_HIT = 1e10
 #: Instance ids are stored in the red channel as ``id / ID_SCALE`` (exact in float32).
 ID_SCALE = 256.0
-
-
-def _channels(path: Path) -> dict[str, np.ndarray]:
-    import OpenEXR
-
-    # OpenEXR's own lines (a damaged file) stay off the terminal and go into the one-line error.
-    lines: list[str] = []
-    try:
-        with library_output() as lines:
-            parts = OpenEXR.File(str(path)).parts
-            channels = {name: ch.pixels for part in parts for name, ch in part.channels.items()}
-    except Exception as exc:  # OpenEXR raises its own error types
-        raise exr_format_error(path, exc, lines) from None
-    if lines and not channels:  # a cut file: the binding prints its complaint and returns no part
-        raise exr_format_error(path, None, lines)
-    return channels
 
 
 def _depth(path: Path, channels: dict[str, np.ndarray]) -> np.ndarray:
@@ -48,14 +32,14 @@ def read_exr_depth(path: str | Path) -> np.ndarray:
     """Planar depth ``(H, W)`` float32 from a multilayer EXR's ``*.Depth.Z`` channel; ``inf`` where
     Blender hit nothing."""
     path = Path(path)
-    return _depth(path, _channels(path))
+    return _depth(path, read_exr_channels(path))
 
 
 def read_id_exr(path: str | Path, *, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Instance ids ``(H, W)`` uint16 and planar depth ``(H, W)`` float32 (``inf``: no hit; ``None``
     when ``depth=False``) from an id render."""
     path = Path(path)
-    channels = _channels(path)
+    channels = read_exr_channels(path)
     name = next((k for k in channels if k.endswith("Combined.R")), None)
     if name is None:
         name = next((k for k in channels if k.endswith("Combined")), None)

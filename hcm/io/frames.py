@@ -91,6 +91,22 @@ def exr_format_error(path: Path, exc: Exception | None, lines: list[str]) -> For
     return FormatError(path, None, "a readable OpenEXR file", got[:300])
 
 
+def read_exr_channels(path: Path) -> dict[str, np.ndarray]:
+    """Every channel of every part of an OpenEXR file, ``{name: pixels}``; a damaged file is one
+    :class:`FormatError` holding OpenEXR's own last line, and nothing OpenEXR prints reaches the terminal."""
+    import OpenEXR
+
+    lines: list[str] = []
+    try:
+        with library_output() as lines, OpenEXR.File(str(path)) as f:
+            channels = {name: ch.pixels for part in f.parts for name, ch in part.channels.items()}
+    except Exception as exc:  # OpenEXR raises its own error types
+        raise exr_format_error(path, exc, lines) from None
+    if lines and not channels:  # a cut file: the binding prints its complaint and returns no part
+        raise exr_format_error(path, None, lines)
+    return channels
+
+
 def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
     """Write planar depth ``(H, W)`` (float32, metres, ``inf`` = no hit) as a one-channel EXR."""
     import OpenEXR
@@ -108,22 +124,13 @@ def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
 
 def read_depth_exr(path: str | Path) -> np.ndarray:
     """Planar depth ``(H, W)`` float32 from ``depth/*.exr`` (channel ``Z``)."""
-    import OpenEXR
-
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, None, "a depth EXR file", "no such file")
-    lines: list[str] = []
-    try:
-        with library_output() as lines, OpenEXR.File(str(path)) as f:
-            channels = f.channels()
-            z = np.array(channels["Z"].pixels) if "Z" in channels else None
-    except Exception as exc:  # OpenEXR raises its own error types
-        raise exr_format_error(path, exc, lines) from None
-    if z is None and lines and not channels:  # a cut file: the binding printed its complaint, no part came
-        raise exr_format_error(path, None, lines)
-    if z is None:
+    channels = read_exr_channels(path)
+    if "Z" not in channels:
         raise FormatError(path, "Z", "a float32 depth channel 'Z'", f"channels {sorted(channels)}")
+    z = np.asarray(channels["Z"])
     if z.dtype != np.float32 or z.ndim != 2:
         raise FormatError(path, "Z", "float32 (H, W)", f"{z.dtype} {z.shape}")
     return z

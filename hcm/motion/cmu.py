@@ -255,7 +255,8 @@ def read_asf(path: str | Path) -> AsfSkeleton:
     # Parents must come before children for a single forward pass.
     order_idx = _topological(parents)
     if len(order_idx) != len(bones):  # a cycle (a bone its own ancestor, or 'root' given a parent)
-        lost = [names[k] for k in range(len(bones)) if k not in set(order_idx)]
+        placed = set(order_idx)
+        lost = [names[k] for k in range(len(bones)) if k not in placed]
         raise FormatError(file, ":hierarchy", "a tree rooted at 'root'", f"a cycle through {lost[:4]}")
     remap = {old: new for new, old in enumerate(order_idx)}
     bones = [bones[k] for k in order_idx]
