@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
 
 PROG = "hcm-baseline"
@@ -18,7 +19,7 @@ def build_parser(methods: dict) -> argparse.ArgumentParser:
     """The parser, one subcommand per entry of ``methods`` (name → Method, or the MethodUnavailable error)."""
     from baselines.runner import Method
 
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog=PROG, description="Run a method on observations (hcm-perceive's output) and write its predictions. "
         "Exit status: 0 done, 2 bad input, 130 interrupted (sequences finished are kept; rerun to go on).")
     sub = ap.add_subparsers(dest="method", required=True, metavar="METHOD")

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from hcm.cli import ArgumentParser
 from hcm.errors import FormatError, HCMInputError
 
 
 def main(argv: list[str] | None = None) -> int:
     from baselines.perception.noise import PRESETS
 
-    ap = argparse.ArgumentParser(prog="hcm-perceive", description="Write observations (docs/formats.md). Exit status: "
+    ap = ArgumentParser(prog="hcm-perceive", description="Write observations (docs/formats.md). Exit status: "
                                  "0 done, 1 some sequences got no SLAM (--slam colmap), 2 bad input, "
                                  "130 interrupted.")
     ap.add_argument("dataset", help="dataset folder (index.json)")

@@ -326,6 +326,8 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
         raise HCMInputError(f"--workers: expected at least 1, got {workers}")
     if device not in ("cpu", "cuda"):
         raise HCMInputError(f"--device: expected cpu or cuda, got {device!r}")
+    if not 0 <= seed < 2**64:  # torch.manual_seed's range; numpy's generators take no negative seed either
+        raise HCMInputError(f"--seed: expected an integer in [0, 2**64), got {seed}")
     if device == "cuda":
         import torch
 

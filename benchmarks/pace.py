@@ -1,6 +1,7 @@
 """PACE against the direct baseline on one dataset, its ablation rows, and its runtime curve.
 
     python benchmarks/pace.py DATASET --work DIR [--noise paper|zero] [--seed 0] [--steps 500] [--sequences N]
+                              [--workers N]
     python benchmarks/pace.py --runtime [--frames 250 500 1000 2000] [--people 4] [--steps 500]
 
 With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
@@ -63,10 +64,12 @@ def accuracy(args: argparse.Namespace) -> None:
         if not link.exists():
             link.symlink_to((obs / n).resolve(), target_is_directory=True)
     t0 = time.perf_counter()
-    run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True)
+    run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True,
+               workers=args.workers)
     base = PaceConfig.from_file(args.config) if args.config else PaceConfig()
     opts = PaceOptions(config=base.with_steps(args.steps), write_stages=(1, 2, 3, 4), variants=True)
-    run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True)
+    run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True,
+               workers=args.workers)
     print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
     folders = {"direct": work / "direct", "stage4": work / "pace"}
     folders.update({r: work / "pace" / r for r in ROWS if r not in folders})
@@ -251,6 +254,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
     ap.add_argument("--people", type=int, default=4)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--workers", type=int, default=1, help="sequences run at once (the runner's processes)")
     ap.add_argument("--config", default=None, metavar="FILE.json", help="PACE config keys to override (docs/pace.md)")
     ap.add_argument("--figures", default=None, metavar="DIR",
                     help="also draw the loss curves and the top-down views of the first sequence into DIR")

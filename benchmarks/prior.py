@@ -82,6 +82,7 @@ def main() -> None:
         sample_stats,
     )
     from baselines.prior.translation import translation_metrics
+    from baselines.prior.finetune import DetectorNoise, decoded_batch
 
     prior = MotionPrior.load(args.weights)
     rest = prior.rest_joints
@@ -98,6 +99,10 @@ def main() -> None:
     fit0 = roundtrip_mpjpe(prior, fit_ws)
     fit = latent_fit_mpjpe(prior, fit_ws, steps=args.fit_steps)
     tm = translation_metrics(prior.translation, test_ws)
+    # What PACE gives the network: the VAE's decoding of the windows, clean and with a detector's errors.
+    g = torch.Generator().manual_seed(args.seed)
+    tm_dec = translation_metrics(prior.translation, decoded_batch(prior, test_ws, None, g))
+    tm_noisy = translation_metrics(prior.translation, decoded_batch(prior, test_ws, DetectorNoise(), g))
     ss = sample_stats(prior, args.samples, generator=torch.Generator().manual_seed(args.seed))
     ds = data_stats(test_ws)
 
@@ -120,6 +125,11 @@ def main() -> None:
           f"{fit.mean():.1f} | <= 15 |")
     print(f"| translation: root error after 128 frames / distance walked ({tm['n_walking']} walking windows) | "
           f"{100 * tm['root_err_share']:.1f} % | <= 10 % |")
+    print(f"| translation: path walked / true path (same windows) | {tm['walk_ratio']:.3f} | ~ 1 |")
+    print(f"| translation on the VAE's decoding: root error / distance walked; path / true path | "
+          f"{100 * tm_dec['root_err_share']:.1f} %; {tm_dec['walk_ratio']:.3f} | - |")
+    print(f"| translation on the decoding of windows with a detector's errors (DetectorNoise): same | "
+          f"{100 * tm_noisy['root_err_share']:.1f} %; {tm_noisy['walk_ratio']:.3f} | - |")
     print(f"| translation: contact F1 (ankles, feet) | {tm['contact_f1']:.3f} | >= 0.9 |")
     print(f"| translation: height MAE (mm) | {tm['height_mae_mm']:.1f} | - |")
     print(f"| samples z ~ N(0, I) ({args.samples}): foot sliding in predicted contact (mm/frame) | "

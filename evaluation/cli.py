@@ -9,16 +9,17 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from evaluation.evaluate import DEFAULT_BREAKDOWNS, EvaluationInputError, available_cpus, evaluate, method_label, recorded_dataset
 from evaluation.report import csv_table, markdown_table, summary_lines
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
 from hcm.io.atomic import write_json
+from hcm.io.validate import check_out_file
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hcm-eval",
+    p = ArgumentParser(prog="hcm-eval",
                                 description="Score HCM predictions against a dataset (docs/metrics.md).")
     p.add_argument("pred", help="folder of seq_XXXXX.npz prediction files")
     p.add_argument("--gt", help="dataset folder (with index.json); default: the dataset PRED/method.json names "
@@ -41,8 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.out and Path(args.out).is_dir():
-            raise HCMInputError(f"--out: expected a file for the results (JSON), got the folder {args.out}")
+        if args.out:
+            check_out_file(args.out, "the results JSON")
         gt = args.gt
         if gt is None:
             gt = recorded_dataset(args.pred)

@@ -32,7 +32,7 @@ from evaluation.metrics import (
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.predictions import SequencePrediction, read_prediction
-from hcm.io.validate import missing_folder
+from hcm.io.validate import missing_file, missing_folder
 
 DEFAULT_BREAKDOWNS = ("camera.heuristic", "n_people", "occlusion")
 #: The people.npz arrays the evaluator needs (the rest is hcm-check's business).
@@ -247,7 +247,7 @@ def _prediction_files(pred_dir: Path) -> dict[str, Path]:
     """The ``*.npz`` of the folder itself: a run's ``method.json``, ``logs/`` and variant sub-folders
     (``stage1/``, scored on their own) are not predictions of this folder."""
     if not pred_dir.is_dir():
-        raise EvaluationInputError([f"{pred_dir}: expected a folder of seq_XXXXX.npz predictions, got no such folder"])
+        raise EvaluationInputError([f"{pred_dir}: expected a folder of seq_XXXXX.npz predictions, got {missing_folder(pred_dir)}"])
     return {p.stem: p for p in sorted(pred_dir.glob("*.npz")) if p.is_file()}
 
 
@@ -281,7 +281,7 @@ def recorded_dataset(pred_dir: str | Path) -> Path:
         raise FormatError(pred_dir, None, "a folder of seq_XXXXX.npz predictions", missing_folder(pred_dir))
     path = pred_dir / "method.json"
     if not path.is_file():
-        raise FormatError(path, None, "the run record hcm-baseline writes (or pass --gt DATASET)", "no such file")
+        raise FormatError(path, None, "the run record hcm-baseline writes (or pass --gt DATASET)", missing_file(path))
     record = load_json(path)
     if not isinstance(record, dict):
         raise FormatError(path, None, "a JSON object", type(record).__name__)
@@ -333,7 +333,7 @@ def evaluate(
 
     Every problem with the inputs is collected; with ``strict`` any problem raises
     :class:`EvaluationInputError` listing them all, otherwise the affected sequences are skipped
-    and listed in ``report.skipped``. ``workers > 1`` scores sequences in that many forked
+    and listed in ``report.skipped`` (unless every one is: then it raises, as nothing was scored). ``workers > 1`` scores sequences in that many forked
     processes (the results do not depend on it); keep 1 in a process that has started
     threads of its own (e.g. torch), which do not survive a fork.
     """
@@ -345,6 +345,8 @@ def evaluate(
         raise EvaluationInputError([f"--bootstrap: expected at least 1 resample, got {n_bootstrap}"])
     if not 0.0 < min_iou <= 1.0:  # NaN fails too: no track could ever match
         raise EvaluationInputError([f"--min-iou: expected a box IoU in (0, 1], got {min_iou}"])
+    if seed < 0:  # numpy's generators take no negative seed
+        raise EvaluationInputError([f"--seed: expected an integer >= 0, got {seed}"])
     pred_dir = Path(pred_dir)
     try:
         dataset = Dataset(gt_root)
@@ -380,7 +382,7 @@ def evaluate(
         outcomes = [_score_sequence(job) for job in jobs]
     results = [o for o in outcomes if isinstance(o, SequenceResult)]
     problems += [o for o in outcomes if isinstance(o, str)]
-    if problems and strict:
+    if problems and (strict or not results):  # --no-strict with every sequence skipped: nothing was scored
         raise EvaluationInputError(problems)
     config = {"chunk": chunk, "min_iou": min_iou, "strict": strict, "n_bootstrap": n_bootstrap, "seed": seed,
               # Absolute: a board reads these folders from wherever it is built (docs/leaderboard.md).

@@ -30,6 +30,7 @@ from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_text
 from hcm.io.dataset import Dataset
 from hcm.io.predictions import read_prediction
+from hcm.io.validate import missing_file
 
 FORMATS = {".md": "markdown", ".tex": "latex", ".html": "html"}
 #: The breakdown the bar charts use (``hcm-eval`` computes it by default).
@@ -37,6 +38,8 @@ BAR_FIELD = "camera.heuristic"
 #: Trajectory plots cover at most this many sequences by default (one PNG per sequence and method).
 DEFAULT_MAX_PLOT_SEQUENCES = 10
 _REQUIRED_KEYS = ("overall", "per_sequence")
+#: The top-level keys of a results file that name its row (hcm-eval copies them from PRED/method.json).
+_LABEL_KEYS = ("method", "name", "stage")
 
 
 @dataclass
@@ -56,13 +59,20 @@ class Entry:
         return (self.results.get("overall_ci95") or {}).get(metric)
 
 
+def _is_score(v: Any) -> bool:
+    """A number to rank: JSON's true is an int to Python and NaN parses as a float, neither is one."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def read_results(path: str | Path) -> dict[str, Any]:
     """Read and check one ``hcm-eval --out`` file."""
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "a results JSON written by hcm-eval --out", "no such file")
+        raise FormatError(path, None, "a results JSON written by hcm-eval --out", missing_file(path))
     try:
         results = json.loads(path.read_text())
+    except OSError as exc:  # permissions
+        raise FormatError(path, None, "a readable results JSON", f"{type(exc).__name__}: {exc.strerror}") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FormatError(path, None, "valid JSON", f"a parse error ({exc})") from None
     if not isinstance(results, dict):
@@ -73,14 +83,26 @@ def read_results(path: str | Path) -> dict[str, Any]:
                               type(results[key]).__name__)
     for m in PAPER_METRICS:
         v = results["overall"].get(m)
-        # JSON's true is an int to Python and NaN parses as a float: neither is a score to rank.
-        number = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        if m not in results["overall"] or not (v is None or number):
+        if m not in results["overall"] or not (v is None or _is_score(v)):
             got = "missing" if m not in results["overall"] else json.dumps(v)
             raise FormatError(path, f"overall.{m}", "a finite number or null", got)
+    cis = results.get("overall_ci95", {})
+    if not isinstance(cis, dict):
+        raise FormatError(path, "overall_ci95", "an object of [low, high] per metric", json.dumps(cis)[:60])
+    for m, ci in cis.items():
+        if not (ci is None or (isinstance(ci, list) and len(ci) == 2 and all(map(_is_score, ci)))):
+            raise FormatError(path, f"overall_ci95.{m}", "null or [low, high], finite numbers", json.dumps(ci)[:60])
     for name, seq in results["per_sequence"].items():
         if not isinstance(seq, dict) or not isinstance(seq.get("metrics"), dict):
             raise FormatError(path, f"per_sequence.{name}.metrics", "an object of metrics", "missing")
+        for m in PAPER_METRICS:  # the per-sequence tables rank these too
+            v = seq["metrics"].get(m)
+            if not (v is None or _is_score(v)):
+                raise FormatError(path, f"per_sequence.{name}.metrics.{m}", "a finite number or null", json.dumps(v)[:60])
+    for key in _LABEL_KEYS:  # a row's name: a list or a number there would be dropped without a word
+        if key in results and not (isinstance(results[key], str) and results[key].strip()):
+            raise FormatError(path, key, "a non-empty string (the method's name on the board)",
+                              json.dumps(results[key])[:60])
     return results
 
 
@@ -98,6 +120,8 @@ def load_entries(paths: Sequence[str | Path], *, names: Sequence[str] | None = N
         raise HCMInputError("expected at least one results file, got none")
     if names is not None and len(names) != len(paths):
         raise HCMInputError(f"--names: expected {len(paths)} names (one per results file), got {len(names)}")
+    if names is not None and not all(n.strip() for n in names):
+        raise HCMInputError(f"--names: expected a non-empty name for every results file, got {','.join(names)!r}")
     paths = [Path(p) for p in paths]
     results = [read_results(p) for p in paths]
     stems = [p.stem for p in paths]

@@ -7,11 +7,13 @@ import sys
 from collections.abc import Sequence
 
 from evaluation.leaderboard import DEFAULT_MAX_PLOT_SEQUENCES, load_entries, write_board
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
+from hcm.io.validate import check_out_file
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hcm-leaderboard",
+    p = ArgumentParser(prog="hcm-leaderboard",
                                 description="Tabulate hcm-eval results of several methods (Markdown, LaTeX or HTML).")
     p.add_argument("results", nargs="+", help="results JSON files written by hcm-eval --out, one per method")
     p.add_argument("--out", required=True, help="board.md, board.tex or board.html (the suffix picks the format)")
@@ -28,6 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.max_plot_sequences < 0:
             raise HCMInputError(f"--max-plot-sequences: expected 0 or more, got {args.max_plot_sequences}")
+        check_out_file(args.out, "the board")
         names = [n.strip() for n in args.names.split(",")] if args.names is not None else None
         entries = load_entries(args.results, names=names)
         fmt = write_board(entries, args.out, gt_root=args.gt, max_sequences=args.max_plot_sequences)

@@ -8,8 +8,10 @@ import argparse
 import sys
 
 from generator.check import CheckReport, Figure, check_dataset
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
 from hcm.io.atomic import write_json
+from hcm.io.validate import check_out_file
 
 #: Report columns: figure name → header.
 COLUMNS = {
@@ -31,7 +33,7 @@ COLUMNS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hcm-check", description=__doc__)
+    p = ArgumentParser(prog="hcm-check", description=__doc__)
     p.add_argument("dataset", help="dataset folder (with index.json)")
     p.add_argument("--sequences", nargs="+", metavar="NAME", help="check only these sequences")
     p.add_argument("--stride", type=int, default=1, help="check every N-th frame's pixels (default 1)")
@@ -77,13 +79,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.stride < 1:
             raise HCMInputError(f"--stride: expected a positive integer, got {args.stride}")
+        if args.json:  # told before the check runs, not after
+            check_out_file(args.json, "the JSON report", flag="--json")
         report = check_dataset(args.dataset, stride=args.stride, sequences=args.sequences)
     except HCMInputError as exc:
         print(f"hcm-check: error: {exc}", file=sys.stderr)
         return 2
     print(format_report(report))
     if args.json:
-        write_json(args.json, report.to_dict())
+        try:
+            write_json(args.json, report.to_dict())
+        except HCMInputError as exc:  # e.g. the folder became unwritable while the check ran
+            print(f"hcm-check: error: {exc}", file=sys.stderr)
+            return 2
     return 0 if report.ok else 1
 
 

@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
 
 
@@ -47,7 +48,7 @@ def parser() -> argparse.ArgumentParser:
     from generator.cameras import CAMERA_CHOICES
     from generator.scenes import SCENE_FAMILIES
 
-    ap = argparse.ArgumentParser(prog="hcm-generate", description=__doc__,
+    ap = ArgumentParser(prog="hcm-generate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, help="dataset folder (created; a rerun resumes it)")
     ap.add_argument("--n", type=int, default=25, help="number of sequences (default 25)")

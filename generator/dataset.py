@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator.pipeline import GENERATOR_VERSION, generate_sequence, is_complete
-from generator.spec import CONTENT_FIELDS, GeneratorConfig, make_spec, read_spec, sequence_name, spec_assets
+from generator.spec import (CONTENT_FIELDS, GeneratorConfig, make_spec, motion_source, read_spec, sequence_name,
+                            spec_assets)
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import SCHEMA_VERSION
 from hcm.io.validate import check_out_folder, load_json
@@ -186,6 +187,8 @@ def _clean_leftovers(out: Path, names: set[str]) -> None:
 def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: GenerateOptions) -> int:
     """Make sequences ``0 … n-1`` (this shard's) into ``out``; returns the exit status."""
     check_out_folder(out, "the dataset")
+    if config.motions != "builtin":
+        motion_source(config)  # reads the folder: no usable motion, or a broken file, is told before a worker starts
     out.mkdir(parents=True, exist_ok=True)
     _check_config(out, config)
     k, shards = options.shard

@@ -38,7 +38,7 @@ from hcm.body import BODY_MODELS, get_body_model
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_text
 from hcm.io.dataset import CameraTrack
-from hcm.io.validate import check_sequence_name
+from hcm.io.validate import check_sequence_name, missing_file
 
 SPEC_SCHEMA = "hcm-spec/1"
 #: Whole-sequence redraws (new scene, people and camera) before a sequence is given up.
@@ -246,18 +246,53 @@ class SequenceSpec:
         if "name" in d:  # a path under --out: checked before anything is written (docs/formats.md)
             check_sequence_name(d["name"], file, "name")
         try:
-            return cls(d["name"], int(d["index"]), int(d["dataset_seed"]), int(d["seed"]), int(d["n_frames"]),
-                       float(d["fps"]), int(d["width"]), int(d["height"]), d["scene"],
-                       [PersonSpec.from_dict(p) for p in d["people"]], d["camera"], int(d["camera_target"]),
+            people = _people(d["people"], file)
+            return cls(d["name"], _integer(d, "index", file), _integer(d, "dataset_seed", file),
+                       _integer(d, "seed", file), _integer(d, "n_frames", file, minimum=1), _frame_rate(d, file),
+                       _integer(d, "width", file, minimum=1), _integer(d, "height", file, minimum=1), d["scene"],
+                       people, d["camera"], _integer(d, "camera_target", file, below=len(people)),
                        d["placement"], list(d["attempts"]), d["body_model"], d["schema"], file=str(file))
         except KeyError as e:
             raise FormatError(file, str(e.args[0]), "a key of the sequence spec", "missing") from None
+        except FormatError:  # already names the file and the key
+            raise
         except (TypeError, ValueError, OverflowError, HCMInputError) as e:  # OverflowError: 1e400 as an int
             raise FormatError(file, None, "a well-formed sequence spec", f"{type(e).__name__}: {e}") from None
 
     def to_json(self) -> str:
         # Python's float repr round-trips exactly, so a spec read back rebuilds the same arrays.
         return json.dumps(self.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def _integer(d: dict[str, Any], key: str, file: str | Path, *, minimum: int = 0, below: int | None = None) -> int:
+    """``d[key]``, an integer in ``[minimum, below)``, else a :class:`FormatError` naming the key."""
+    value = d[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (below is not None and value >= below):
+        bound = f">= {minimum}" if below is None else f"in [{minimum}, {below})"
+        raise FormatError(file, key, f"an integer {bound}", repr(value)[:60])
+    return value
+
+
+def _frame_rate(d: dict[str, Any], file: str | Path) -> float:
+    value = d["fps"]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
+        raise FormatError(file, "fps", "a frame rate > 0", repr(value)[:60])
+    return float(value)
+
+
+def _people(value: Any, file: str | Path) -> list[PersonSpec]:
+    """The spec's ``people``: a list of one or more person specs, a bad one named by its index."""
+    if not isinstance(value, list) or not value:
+        raise FormatError(file, "people", "a list of one or more people", repr(value)[:60])
+    people = []
+    for i, person in enumerate(value):
+        try:
+            people.append(PersonSpec.from_dict(person))
+        except KeyError as e:
+            raise FormatError(file, f"people.{i}.{e.args[0]}", "a key of the person's spec", "missing") from None
+        except (TypeError, ValueError, OverflowError, AttributeError, HCMInputError) as e:  # a Look's own error
+            raise FormatError(file, f"people.{i}", "a person's spec", f"{type(e).__name__}: {e}"[:200]) from None
+    return people
 
 
 def write_spec(path: str | Path, spec: SequenceSpec) -> None:
@@ -267,7 +302,7 @@ def write_spec(path: str | Path, spec: SequenceSpec) -> None:
 def read_spec(path: str | Path) -> SequenceSpec:
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "a sequence spec (spec.json)", "no such file")
+        raise FormatError(path, None, "a sequence spec (spec.json)", missing_file(path))
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:

@@ -354,3 +354,22 @@ def test_benchmark_script_runs(body, monkeypatch, capsys):
     assert "fast path fwd+bwd" in out and "full / fast" in out
     diff = float(out.split("max |joints_full - joints_fast|")[1].split(":")[1].split()[0])
     assert diff < 1e-5
+
+
+def test_warps_missing_cuda_driver_notice_is_kept_off_stderr(capfd):
+    """Reliability table: on a machine without a CUDA driver, Warp's C core printed ``Warp CUDA warning: Could
+    not find or load the NVIDIA CUDA driver …`` on stderr before every command's own one-line error; other
+    lines Warp prints while starting still reach stderr."""
+    import os
+
+    from hcm.body.anny_backend import WARP_NO_CUDA_DRIVER, _start_warp_quietly
+
+    class FakeWarp:
+        @staticmethod
+        def init() -> None:  # as warp.init does: from C, on file descriptor 2
+            os.write(2, f"Warp CUDA warning: {WARP_NO_CUDA_DRIVER}. GPU execution will not be available.\n".encode())
+            os.write(2, b"Warp 9.9 initialized\n")
+
+    _start_warp_quietly(FakeWarp)
+    err = capfd.readouterr().err
+    assert WARP_NO_CUDA_DRIVER not in err and err.strip() == "Warp 9.9 initialized"

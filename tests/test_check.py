@@ -325,6 +325,18 @@ def test_bad_input_exits_2(dataset, tmp_path, capsys):
     assert len(err) == 3 and all(line.startswith("hcm-check: error:") for line in err)
 
 
+def test_a_json_report_that_cannot_be_written_is_refused_before_the_check(pristine, tmp_path, capsys):
+    """Reliability table: ``--json`` naming a folder, or a path under a file, was a traceback after the whole
+    check had run (and printed its report)."""
+    (tmp_path / "taken").write_text("keep me")
+    for where, got in ((tmp_path, "an existing folder"), (tmp_path / "taken" / "r.json", "a path under the file")):
+        assert main([str(pristine), "--json", str(where)]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.count("\n") == 1, (out, err)
+        assert err.startswith(f"hcm-check: error: {where}: expected a file for the JSON report (--json), got {got}")
+    assert (tmp_path / "taken").read_text() == "keep me"
+
+
 def test_pixel_rule_edges():
     uv = np.array([[-0.5, 0.0], [W - 0.5, 0.0], [W - 0.51, H - 0.51], [3.0, 4.0], [1.49, 2.51], [2.5, 4.5],
                    [np.nan, np.nan]])

@@ -89,6 +89,16 @@ def test_several_problems_one_line_each_and_no_strict(noisy_predictions, tiny_da
     assert sorted(res["per_sequence"]) == ["seq_00000", "seq_00002"] and len(res["skipped"]) == 2
 
 
+def test_no_strict_with_every_sequence_skipped_exits_2(noisy_predictions, tiny_dataset, capsys):
+    """Reliability table: --no-strict with nothing left to score printed an empty table and exited 0."""
+    root, _ = tiny_dataset
+    for name in ("seq_00000", "seq_00001", "seq_00002"):
+        (noisy_predictions / f"{name}.npz").write_text("not a prediction")
+    assert main([str(noisy_predictions), "--gt", str(root), "--no-strict"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("expected a readable pickle-free .npz file" in line for line in err), err
+
+
 def test_missing_folders(tmp_path, tiny_dataset, capsys):
     root, _ = tiny_dataset
     assert main([str(tmp_path / "nope"), "--gt", str(root)]) == 2
@@ -96,6 +106,11 @@ def test_missing_folders(tmp_path, tiny_dataset, capsys):
     assert main([str(tmp_path), "--gt", str(tmp_path / "no_gt")]) == 2
     assert "expected a dataset folder with index.json" in capsys.readouterr().err
     assert main([str(tmp_path), "--gt", str(root), "--chunk", "1"]) == 2
+    (tmp_path / "a_file").write_text("x")  # reliability table: a file given as PRED was "no such folder"
+    capsys.readouterr()
+    assert main([str(tmp_path / "a_file"), "--gt", str(root)]) == 2
+    assert capsys.readouterr().err.strip() == (f"hcm-eval: error: {tmp_path / 'a_file'}: expected a folder of "
+                                               "seq_XXXXX.npz predictions, got a file, not a folder")
 
 
 def _edit_index(root: Path, edit) -> None:
@@ -146,10 +161,15 @@ def test_a_broken_dataset_index_is_blamed_on_the_dataset(noisy_predictions, tiny
     (["--min-iou", "2"], "--min-iou: expected a box IoU in (0, 1], got 2.0"),
     (["--min-iou", "nan"], "--min-iou: expected a box IoU in (0, 1], got nan"),
     (["--min-iou", "0"], "--min-iou: expected a box IoU in (0, 1], got 0.0"),
-    (["--out", "{folder}"], "--out: expected a file for the results (JSON), got the folder {folder}"),
+    (["--out", "{folder}"], "{folder}: expected a file for the results JSON (--out), got an existing folder"),
+    # Reliability table: these two were tracebacks (numpy's negative seed, NotADirectoryError after scoring).
+    (["--seed", "-1"], "--seed: expected an integer >= 0, got -1"),
+    (["--out", "{folder}/taken/results.json"], "{folder}/taken/results.json: expected a file for the results JSON "
+                                               "(--out), got a path under the file {folder}/taken"),
 ])
 def test_bad_options_exit_2_with_one_line(noisy_predictions, tiny_dataset, tmp_path, capsys, args, message):
     root, _ = tiny_dataset
+    (tmp_path / "taken").write_text("keep me")
     args = [a.format(folder=tmp_path) for a in args]
     assert main([str(noisy_predictions), "--gt", str(root), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()

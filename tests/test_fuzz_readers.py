@@ -2,7 +2,8 @@
 
 Valid files are written once per module with the project's own writers (``hcm.fixtures``,
 ``write_prediction``, ``write_observations``, ``write_spec``, ``save_motion``, ``write_bvh``, hcm-eval's
-results); each example copies one reader's folder and breaks one file in it:
+results, ``write_static_scene`` of a procedural and of a user-like scene, ``write_depth_exr``); each example
+copies one reader's folder and breaks one file in it:
 
 * ``raw``: the file replaced by random bytes, truncated at a random offset, or with random bytes
   overwritten (zip headers, CRCs, numbers);
@@ -10,15 +11,20 @@ results); each example copies one reader's folder and breaks one file in it:
   object, bool, complex), a shape changed (extra axis, wrong length, empty, scalar), NaN/inf or extreme
   values put in; for JSON keys dropped or renamed, types changed (str ↔ number ↔ list ↔ null ↔ object),
   values nested wrongly, huge or negative numbers, NaN; for text formats (BVH, ASF/AMC, TUM) tokens
-  replaced, lines dropped or repeated.
+  replaced, lines dropped or repeated; for the depth EXR another valid OpenEXR file: the channel renamed
+  or joined by others, half or uint pixels, another size, NaN or negative depths, tiles.
+
+Some readers are called with what their callers do next, since a file they accept must be usable:
+``read_static_scene`` with the terrain, obstacle and navigable queries of hcm-perceive and hcm-check;
+``load_entries`` (hcm-leaderboard's reader) with the Markdown board of the two results it reads.
 
 The only allowed outcomes are a valid object or the project's :class:`~hcm.errors.HCMInputError`
 whose message is one line; any other exception (KeyError, ValueError, TypeError, zipfile errors,
 numpy errors, ...) fails the test. An ``.npz`` is read without pickles: an object array is refused and
 never unpickled (:func:`test_a_pickled_npz_is_refused_not_executed`).
 
-Examples: ``HCM_FUZZ_EXAMPLES`` per reader and strategy (default 50: 11 readers x 2 strategies =
-1100 examples, derandomized so CI is deterministic). For a longer run::
+Examples: ``HCM_FUZZ_EXAMPLES`` per reader and strategy (default 50: 15 readers x 2 strategies =
+1500 examples, derandomized so CI is deterministic). For a longer run::
 
     HCM_FUZZ_EXAMPLES=2000 .venv/bin/python -m pytest tests/test_fuzz_readers.py
 """
@@ -78,17 +84,48 @@ def _observations(seq, rng: np.random.Generator):
                                 K=cams.K, image_size=(160, 90))
 
 
+def _user_static_scene():
+    """A user scene's static scene as plain arrays: a 4 m grid terrain, no primitives, two closed meshes
+    (tetrahedra), so the mesh keys and their offsets have something to break."""
+    from hcm.io.scene import GridTerrain, Mesh, NavCells, Primitives, StaticScene
+
+    tetra = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]], dtype=np.int64)
+    heights = np.add.outer(np.linspace(0.0, 0.3, 8), np.linspace(0.0, 0.2, 8))
+    return StaticScene(id="user/yard", family="user", extent=(-2.0, -2.0, 2.0, 2.0), indoor=False,
+                       terrain=GridTerrain((-2.0, -2.0), 0.5, heights), primitives=Primitives(),
+                       meshes=[Mesh(tetra, faces), Mesh(tetra + [1.5, 0.0, 0.0], faces)], mesh_spacing=0.25,
+                       navigable=NavCells((-2.0, -2.0), 0.5, np.ones((8, 8), dtype=bool)))
+
+
+QUERY_XY = np.array([[0.0, 0.0], [1.3, -0.7], [-5.0, 40.0]])
+
+
+def _read_and_query_static_scene(folder: Path):
+    """``read_static_scene``, then the queries hcm-perceive and hcm-check ask of what it returns: a file the
+    reader accepts must answer them."""
+    from hcm.io.scene import STATIC_SCENE_FILE, read_static_scene
+
+    scene = read_static_scene(folder / STATIC_SCENE_FILE)
+    points = np.concatenate([QUERY_XY, np.full((3, 1), 0.5)], axis=1)
+    return scene.terrain_height(QUERY_XY), scene.obstacle_distance(points), scene.is_navigable(QUERY_XY)
+
+
 def _build(root: Path) -> dict[str, Reader]:
     """Write one valid instance of every format under ``root``; return the readers, by name."""
     from evaluation.evaluate import evaluate
-    from evaluation.leaderboard import read_results
+    from evaluation.leaderboard import load_entries, markdown_board, read_results
+    from generator.scenes import sample_scene
+    from generator.scenes.static import static_scene
     from generator.spec import GeneratorConfig, make_spec, read_spec, write_spec
     from hcm.fixtures import make_dataset, make_prediction, write_predictions
     from hcm.io.atomic import write_json
     from hcm.io.dataset import Dataset
+    from hcm.io.frames import read_depth_exr, write_depth_exr
     from hcm.io.observations import read_observations, read_observations_record, write_observations, \
         write_observations_record
     from hcm.io.predictions import read_prediction
+    from hcm.io.scene import STATIC_SCENE_FILE, write_static_scene
     from hcm.io.tum import read_tum
     from hcm.motion import load_amass, load_bvh, load_cmu, write_bvh
     from hcm.motion.core import load_motion, save_motion
@@ -120,6 +157,19 @@ def _build(root: Path) -> dict[str, Reader]:
     np.savez(root / "amass" / "clip.npz", poses=poses, trans=trans, betas=np.zeros(16), gender="neutral",
              mocap_framerate=60.0)
 
+    (root / "static_scene").mkdir()
+    write_static_scene(root / "static_scene" / STATIC_SCENE_FILE,
+                       static_scene(sample_scene("plaza", np.random.default_rng(0))))
+    (root / "static_scene_user").mkdir()
+    write_static_scene(root / "static_scene_user" / STATIC_SCENE_FILE, _user_static_scene())
+    (root / "depth").mkdir()
+    depth = np.linspace(1.0, 9.0, 12 * 16, dtype=np.float32).reshape(12, 16)
+    depth[0, :3] = np.inf  # no hit
+    write_depth_exr(root / "depth" / "000000.exr", depth)
+    (root / "leaderboard").mkdir()
+    for name, method in (("a.json", "direct"), ("b.json", "other")):
+        write_json(root / "leaderboard" / name, {"method": method, **results}, sort_keys=False)
+
     body = {"rest_joints": REST, "floor_z": 0.0}
     readers = {
         "prediction": Reader((f"{SEQ}.npz",),
@@ -135,6 +185,11 @@ def _build(root: Path) -> dict[str, Reader]:
         "motion": Reader(("motion.npz",), lambda d: load_motion(d / "motion.npz")),
         "amass": Reader(("clip.npz",), lambda d: load_amass(d / "clip.npz", **body)),
         "bvh": Reader(("clip.bvh",), lambda d: load_bvh(d / "clip.bvh", **body)),
+        "static_scene": Reader((STATIC_SCENE_FILE,), _read_and_query_static_scene),
+        "static_scene_user": Reader((STATIC_SCENE_FILE,), _read_and_query_static_scene),
+        "depth": Reader(("000000.exr",), lambda d: read_depth_exr(d / "000000.exr")),
+        "leaderboard": Reader(("a.json", "b.json"),
+                              lambda d: markdown_board(load_entries([d / "a.json", d / "b.json"]))),
     }
     if (CMU / "02.asf").is_file():
         (root / "cmu").mkdir()
@@ -153,7 +208,7 @@ def _build(root: Path) -> dict[str, Reader]:
 
 FOLDERS = {"tum": "dataset", "observations_record": "observations"}
 NAMES = ["prediction", "dataset", "tum", "observations", "observations_record", "results", "spec", "motion",
-         "amass", "bvh", "cmu"]
+         "amass", "bvh", "cmu", "static_scene", "static_scene_user", "depth", "leaderboard"]
 
 
 class Valid(tuple):
@@ -339,9 +394,43 @@ def text_mutation(data: st.DataObject, path: Path) -> None:
     path.write_text("\n".join(lines) + "\n", errors="surrogatepass")
 
 
+def exr_mutation(data: st.DataObject, path: Path) -> None:
+    """The depth EXR written again as another valid OpenEXR file that breaks the depth format: the channel
+    renamed or joined by others, another pixel type, another size, NaN or negative depths, tiles."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        z = np.array(f.parts[0].channels["Z"].pixels)
+    channels: dict[str, np.ndarray] = {"Z": z}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    op = data.draw(st.sampled_from(["rename", "add", "dtype", "shape", "values", "tiled"]), label="op")
+    if op == "rename":
+        channels = {data.draw(st.sampled_from(["Y", "R", "z", "Z.depth", "depth.Z"])): z}
+    elif op == "add":
+        channels[data.draw(st.sampled_from(["R", "A", "Zback"]))] = z.copy()
+    elif op == "dtype":
+        to = data.draw(st.sampled_from([np.float16, np.uint32]))
+        channels["Z"] = np.nan_to_num(z, posinf=0.0).astype(to)
+    elif op == "shape":
+        channels["Z"] = np.ascontiguousarray(data.draw(st.sampled_from([z[:1, :1], z[:, :1], z.T, z[:1]])))
+    elif op == "values":
+        b = z.copy()
+        b.flat[data.draw(st.integers(0, z.size - 1))] = data.draw(st.sampled_from([np.nan, -np.inf, -1.0, 0.0]))
+        channels["Z"] = b
+    else:
+        tiles = OpenEXR.TileDescription()
+        tiles.xSize, tiles.ySize, tiles.mode = 4, 4, OpenEXR.ONE_LEVEL
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.tiledimage, "tiles": tiles}
+    path.unlink()
+    with OpenEXR.File(header, channels) as f:
+        f.write(str(path))
+
+
 def structured_mutation(data: st.DataObject, path: Path) -> None:
     if path.suffix == ".npz":
         npz_mutation(data, path)
+    elif path.suffix == ".exr":
+        exr_mutation(data, path)
     elif path.suffix == ".json":
         json_mutation(data, path)
     else:

@@ -224,6 +224,30 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
     assert (tmp_path / "afile").read_text() == "keep me"
 
 
+@pytest.mark.parametrize("case", ["empty folder", "broken file", "out under a file"])
+def test_a_bad_motions_folder_or_out_path_exits_2_before_a_worker_starts(tmp_path, capsys, case):
+    """Reliability table: a --motions folder without usable motions, or with a broken file, failed inside the
+    worker (exit 1, "failed: seq_00000: …") after the run had begun; ``--out FILE/ds`` was a traceback."""
+    from generator.cli import main as generate_main
+
+    (tmp_path / "motions").mkdir()
+    out = tmp_path / "ds"
+    if case == "broken file":
+        (tmp_path / "motions" / "bad.npz").write_text("not a motion")
+        expected = "bad.npz: expected a readable pickle-free .npz file"
+    elif case == "empty folder":
+        expected = "expected at least one test-split motion of >= 8 frames at 30 fps, found none"
+    else:
+        (tmp_path / "taken").write_text("keep me")
+        out = tmp_path / "taken" / "ds"
+        expected = f"{out}: expected a folder for the dataset (--out), got a path under the file {tmp_path / 'taken'}"
+    motions = [] if case == "out under a file" else ["--motions", str(tmp_path / "motions")]
+    assert generate_main(["--out", str(out), *TINY, "--n", "1", *motions]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hcm-generate: ") and expected in err[0], err
+    assert not (tmp_path / "ds").exists()
+
+
 def test_rerun_with_other_settings_is_refused(dataset):
     r = generate(dataset, "--n", "3", "--seed", "5")
     assert r.returncode == 2 and "seed" in r.stderr

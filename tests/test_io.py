@@ -329,3 +329,70 @@ def test_openexr_prints_nothing_of_its_own_on_a_damaged_file(tmp_path, capfd):
     with pytest.raises(FormatError, match=r"cut.exr: expected a readable OpenEXR file, .*\(OpenEXR: "):
         read_exr_depth(tmp_path / "cut.exr")
     assert capfd.readouterr() == ("", "")
+
+
+def test_an_object_array_is_named_by_its_key_and_not_unpickled(tmp_path):
+    """Reliability table: numpy refuses the whole archive; the one line names the key that holds the pickle."""
+    path = tmp_path / "p.npz"
+    np.savez(path, track_ids=np.arange(2), t0_bbox=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(FormatError, match=r"p.npz: key 't0_bbox': expected a plain array .*, got an object array"):
+        load_npz(path)
+
+
+def test_a_file_that_cannot_be_opened_is_told_with_the_reason(tmp_path, monkeypatch):
+    """Reliability table: an unreadable index.json was a PermissionError traceback, an unreadable .npz was
+    called "not a zip archive". (Root reads every file, so the refusal of open() is simulated.)"""
+    from hcm.io import validate
+
+    np.savez(tmp_path / "a.npz", x=np.zeros(2))
+    (tmp_path / "a.json").write_text("{}")
+
+    def refuse(path, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(validate, "open", refuse, raising=False)
+    with pytest.raises(FormatError, match=r"a.npz: expected a readable pickle-free .npz file, got PermissionError: "
+                                          r"Permission denied$"):
+        load_npz(tmp_path / "a.npz")
+    with pytest.raises(FormatError, match=r"a.json: expected a readable JSON file, got PermissionError: Permission denied$"):
+        validate.load_json(tmp_path / "a.json")
+
+
+def test_out_paths_under_a_file_or_onto_a_folder_are_refused_before_any_work(tmp_path):
+    """Reliability table: ``--out FILE/ds`` of hcm-generate, hcm-perceive and hcm-baseline were tracebacks
+    (NotADirectoryError) after the run had started; an output file onto a folder likewise."""
+    from hcm.io.validate import check_out_file, check_out_folder
+
+    (tmp_path / "taken").write_text("keep me")
+    with pytest.raises(FormatError, match=r"taken/ds/deeper: expected a folder for the dataset \(--out\), got a path under "
+                                          r"the file .*taken$"):
+        check_out_folder(tmp_path / "taken" / "ds" / "deeper", "the dataset")
+    with pytest.raises(FormatError, match=r"expected a file for the report \(--json\), got an existing folder$"):
+        check_out_file(tmp_path, "the report", flag="--json")
+    with pytest.raises(FormatError, match=r"got a path under the file .*taken$"):
+        check_out_file(tmp_path / "taken" / "r.json", "the report")
+    assert check_out_folder(tmp_path / "new" / "ds", "the dataset") == tmp_path / "new" / "ds"
+    assert check_out_file(tmp_path / "new" / "r.json", "the report") == tmp_path / "new" / "r.json"
+    assert (tmp_path / "taken").read_text() == "keep me"
+
+
+def test_atomic_write_to_a_place_that_takes_no_file_is_one_input_error(tmp_path):
+    """Reliability table: a folder, or a file where a folder should be, was an OSError traceback."""
+    (tmp_path / "taken").write_text("keep me")
+    with pytest.raises(HCMInputError, match=r"expected a file to write, got an existing folder$"):
+        atomic.write_json(tmp_path, {"a": 1})
+    with pytest.raises(HCMInputError, match=r"taken/x.json: expected a place to write a file, got "
+                                            r"(FileExistsError|NotADirectoryError)"):
+        atomic.write_json(tmp_path / "taken" / "x.json", {"a": 1})
+    assert (tmp_path / "taken").read_text() == "keep me"
+
+
+def test_a_folder_where_a_file_was_expected_is_told_as_a_folder(tmp_path):
+    """Reliability table (issue 16, finding 8, the other way round): a folder given for a file was "no such file"."""
+    from hcm.io.frames import read_depth_exr
+    from hcm.io.validate import load_json
+
+    for name, read in (("x.npz", load_npz), ("x.json", load_json), ("x.exr", read_depth_exr)):
+        (tmp_path / name).mkdir()
+        with pytest.raises(FormatError, match=rf"{name}: expected .*, got a folder, not a file$"):
+            read(tmp_path / name)

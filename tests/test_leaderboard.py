@@ -194,6 +194,27 @@ def test_bad_input_exits_2(board_inputs, tmp_path, capsys, case):
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("where, value, key", [
+    (("overall_ci95",), float("nan"), "overall_ci95"),
+    (("overall_ci95", "ATE"), "seq_00000", "overall_ci95.ATE"),
+    (("overall_ci95", "W-MPJPE"), [1.0], "overall_ci95.W-MPJPE"),
+    (("per_sequence", "*", "metrics", "ATE"), "12", "metrics.ATE"),
+    (("per_sequence", "*", "metrics", "W-MPJPE"), True, "metrics.W-MPJPE"),
+])
+def test_bad_intervals_and_per_sequence_scores_are_refused(board_inputs, tmp_path, capsys, where, value, key):
+    """Found by tests/test_fuzz_readers.py: read_results checked only the overall scores, so a CI or a
+    per-sequence score of the wrong type was a TypeError or ValueError traceback while writing the board."""
+    results = json.loads(board_inputs["files"][0].read_text())
+    node = results
+    for part in where[:-1]:
+        node = node[next(iter(node))] if part == "*" else node[part]
+    node[where[-1]] = value
+    (tmp_path / "r.json").write_text(json.dumps(results))
+    assert main([str(tmp_path / "r.json"), "--out", str(tmp_path / "b.md")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{key}': expected " in err[0] and "Traceback" not in err[0], err
+
+
 def test_bad_options_exit_2(board_inputs, tmp_path, capsys):
     files = list(map(str, board_inputs["files"]))
     assert main([*files, "--out", str(tmp_path / "b.pdf")]) == 2
@@ -206,6 +227,40 @@ def test_bad_options_exit_2(board_inputs, tmp_path, capsys):
     # --gt points the plots at the dataset again.
     assert main([str(tmp_path / "moved.json"), "--out", str(tmp_path / "b.html"),
                  "--gt", str(board_inputs["root"] / "gt")]) == 0
+
+
+@pytest.mark.parametrize("key, value", [("method", ["direct"]), ("method", ""), ("name", 7), ("stage", None)])
+def test_a_row_name_that_is_not_a_string_is_refused(board_inputs, tmp_path, capsys, key, value):
+    """Reliability table: a results file whose ``method`` was a list made a board row named after the file."""
+    results = json.loads(board_inputs["files"][0].read_text())
+    results[key] = value
+    write_json(tmp_path / "named.json", results, sort_keys=False)
+    assert main([str(tmp_path / "named.json"), "--out", str(tmp_path / "b.md")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"hcm-leaderboard: error: {tmp_path / 'named.json'}: key '{key}': expected a non-empty string "
+                   f"(the method's name on the board), got {json.dumps(value)}"]
+    assert not (tmp_path / "b.md").exists()
+
+
+def test_a_folder_for_results_or_a_board_under_a_file_is_told_as_such(board_inputs, tmp_path, capsys):
+    """Reliability table: a folder given as results was "no such file"; ``--out FILE/board.md`` a FileExistsError."""
+    (tmp_path / "res.json").mkdir()
+    assert main([str(tmp_path / "res.json"), "--out", str(tmp_path / "b.md")]) == 2
+    assert capsys.readouterr().err.strip().endswith("res.json: expected a results JSON written by hcm-eval --out, "
+                                                    "got a folder, not a file")
+    good = str(board_inputs["files"][0])
+    assert main([good, "--out", f"{good}/board.md"]) == 2
+    assert capsys.readouterr().err.strip() == (f"hcm-leaderboard: error: {good}/board.md: expected a file for the board "
+                                               f"(--out), got a path under the file {good}")
+
+
+def test_empty_names_are_refused(board_inputs, tmp_path, capsys):
+    """Reliability table: ``--names ''`` wrote a board whose row had no name."""
+    files = list(map(str, board_inputs["files"]))
+    assert main([*files, "--out", str(tmp_path / "b.md"), "--names", "a,"]) == 2
+    assert capsys.readouterr().err.strip() == ("hcm-leaderboard: error: --names: expected a non-empty name for "
+                                               "every results file, got 'a,'")
+    assert not (tmp_path / "b.md").exists()
 
 
 def test_relative_dataset_path_found_beside_the_results(board_inputs, tmp_path):

@@ -103,6 +103,29 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
     assert not (tmp_path / "o.npz").exists()
 
 
+def test_an_out_path_that_takes_no_file_or_a_negative_seed_exits_2_before_any_work(tmp_path, capsys):
+    """Reliability table: ``--out`` naming a folder, or a path under a file, was a traceback after the motion
+    was converted, sampled or drawn; ``sample --seed -1`` a traceback from numpy."""
+    good = tmp_path / "good.npz"
+    save_motion(good, random_motion(np.random.default_rng(2), T=5, fps=30.0))
+    (tmp_path / "taken").write_text("keep me")
+    (tmp_path / "m.npz").mkdir()
+    (tmp_path / "p.png").mkdir()
+    cases = {
+        ("sample", "walk_straight", "--seed", "0", "--out", str(tmp_path / "m.npz")): "got an existing folder",
+        ("sample", "walk_straight", "--seed", "0", "--out", str(tmp_path / "taken" / "m.npz")): "got a path under the file",
+        ("sample", "walk_straight", "--seed", "-1", "--out", str(tmp_path / "s.npz")): "--seed: expected an integer >= 0",
+        ("convert", str(good), "--out", str(tmp_path / "m.npz")): "got an existing folder",
+        ("preview", str(good), "--out", str(tmp_path / "p.png")): "expected a file for the .png or .gif preview (--out)",
+    }
+    capsys.readouterr()
+    for argv, needle in cases.items():
+        assert main(list(argv)) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("hcm-motion: error: ") and needle in err, (argv, err)
+    assert (tmp_path / "taken").read_text() == "keep me" and not (tmp_path / "s.npz").exists()
+
+
 @needs_cmu
 def test_truncated_amc_via_cli(tmp_path, capsys):
     amc = tmp_path / "02_01.amc"

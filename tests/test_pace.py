@@ -194,25 +194,43 @@ def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
             assert moved == (name in names), (stage.name, name, moved)
 
 
-def test_camera_transform_report_sees_the_map_collapse_onto_the_camera(tiny_obs):
+def test_camera_transform_report_and_the_pcl_depth_floor_follow_the_map(tiny_obs):
     """The stage logs' camera transform: s as the variable has it, and the share of E_PCL's observations
-    in front of their camera, which falls to about none when s shrinks the map onto the cameras (the
-    drift a barely translating camera allows in stages without E_PCL, docs/pace.md)."""
+    in front of their camera. E_PCL's depth floor is a share of the map's median depth, scaled by s with
+    the map: a stage that shrinks s (a barely translating camera lets s drift, docs/pace.md) leaves the
+    share as it was, where a floor in metres dropped every point of a map shrunk onto the cameras."""
     import torch
 
+    from baselines.pace import losses
     from baselines.pace.optimize import camera_transform_report
 
     model = _model(_read(tiny_obs))
-    assert len(model.problem.pcl_frame) > 0
+    p = model.problem
+    assert len(p.pcl_frame) > 0 and p.pcl_median_depth_slam > 0
     start = camera_transform_report(model)
-    assert start["scale"] == pytest.approx(float(np.exp(model.problem.log_s0)), rel=1e-6)
+    assert start["scale"] == pytest.approx(float(np.exp(p.log_s0)), rel=1e-6)
     assert start["r0_deg"] == 0.0 and start["pcl_in_front"] > 0.9
+    s0 = float(np.exp(p.log_s0))
+    assert float(model.pcl_depth_floor()) == pytest.approx(model.config.pcl_min_depth * p.pcl_median_depth_slam * s0,
+                                                           rel=1e-5)
+    s_small = 0.05 / p.pcl_median_depth_slam  # the map shrunk until its median depth is 5 cm
     with torch.no_grad():
-        model.vars.log_s.fill_(float(np.log(1e-4)))  # the map shrunk onto the first camera's height
+        e_before = float(model.energy(("pcl",))[1]["pcl"])
+        model.vars.log_s.fill_(float(np.log(s_small)))
         model.vars.r0.copy_(torch.tensor([0.0, 0.0, np.deg2rad(10.0)]))
     shrunk = camera_transform_report(model)
-    assert shrunk["scale"] == pytest.approx(1e-4, rel=1e-4) and shrunk["r0_deg"] == pytest.approx(10.0, abs=1e-4)
-    assert shrunk["pcl_in_front"] < 0.1
+    assert shrunk["scale"] == pytest.approx(s_small, rel=1e-4) and shrunk["r0_deg"] == pytest.approx(10.0, abs=1e-4)
+    assert shrunk["pcl_in_front"] == pytest.approx(start["pcl_in_front"], abs=1e-6)
+    # The map's reprojection is scale-free while the per-frame corrections are zero: E_PCL keeps its
+    # value, where a floor in metres dropped its observations.
+    with torch.no_grad():
+        model.vars.r0.zero_()
+        e_shrunk = float(model.energy(("pcl",))[1]["pcl"])
+    assert e_shrunk == pytest.approx(e_before, rel=1e-3)
+    R_wc, t_wc = model.camera()
+    f = p.pcl_frame
+    _, z = losses.project(model.points_world()[p.pcl_point][:, None], R_wc[f], t_wc[f], p.K[f])
+    assert float((z[:, 0] > 0.1).to(z.dtype).mean()) < 0.1  # a 0.1 m floor would have kept about none
 
 
 def test_placement_recovers_scale_height_and_starts_exactly():

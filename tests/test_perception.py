@@ -248,6 +248,31 @@ def test_cli_out_naming_a_file_exits_2_with_one_line_before_anything(fixture_dat
     assert "sequences" not in captured.out and (tmp_path / "afile").read_text() == "keep me"
 
 
+def test_cli_bad_sequences_or_seed_leave_earlier_observations_as_they_were(fixture_data, tmp_path, capsys):
+    """Reliability table: an unknown ``--sequences`` name rewrote observations.json (with the new run's noise
+    over the old run's files) before it was refused; ``--seed -1`` was a traceback from numpy."""
+    obs = tmp_path / "o"
+    perceive_dataset(fixture_data, obs, noise="paper", seed=0)
+    before = {p.name: p.read_bytes() for p in obs.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert perceive_main([str(fixture_data), "--out", str(obs), "--noise", "low", "--sequences", "seq_00009"]) == 2
+    assert perceive_main([str(fixture_data), "--out", str(obs), "--seed", "-1"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"hcm-perceive: {fixture_data / 'index.json'}: key 'sequences': expected a sequence named 'seq_00009', got none",
+        "hcm-perceive: --seed: expected an integer >= 0, got -1"]
+    assert {p.name: p.read_bytes() for p in obs.rglob("*") if p.is_file()} == before
+
+
+def test_cli_out_under_a_file_exits_2_before_anything(fixture_data, tmp_path, capsys):
+    """Reliability table: ``--out FILE/obs`` was a NotADirectoryError traceback."""
+    (tmp_path / "afile").write_text("keep me")
+    assert perceive_main([str(fixture_data), "--out", str(tmp_path / "afile" / "obs")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"hcm-perceive: {tmp_path / 'afile' / 'obs'}: expected a folder for the observations (--out), got a path "
+        f"under the file {tmp_path / 'afile'}"]
+    assert (tmp_path / "afile").read_text() == "keep me"
+
+
 def test_perceive_sequence_tracks_carry_ground_truth_frames(seq):
     obs = perceive_sequence(seq, 0, noise="paper", seed=0)
     assert len(obs.tracks) == len(seq.people)

@@ -51,6 +51,10 @@ def test_evaluate_prints_rows_and_the_mean_line_last(test_clip, capsys):
     (["--motions", "builtin,/nonexistent/folder", "--out", "x.pt"], "neither"),
     (["--epochs", "zero", "--out", "x.pt"], "epochs"),
     (["--out", "x.txt", "--clips", "0", "--motions", "builtin"], "x.txt"),
+    # Reliability table: a folder as --out, or a NaN log-variance, started training (it failed, or ran, after).
+    (["--out", ".", "--clips", "0"], ".: expected a file for the .pt weights (--out), got an existing folder"),
+    (["--logvar-init", "nan", "--out", "x.pt"], "logvar_init"),
+    (["--clips", "0", "--out", "x.pt"], "--motions 'builtin' with --clips 0: expected at least one 128-frame window"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -69,6 +73,15 @@ def test_bad_weights_and_bad_motion_file_exit_2(test_clip, tmp_path, capsys):
     junk.write_text("no npz")
     rc, _, err = _run(["--evaluate", junk], capsys)
     assert rc == 2 and "junk.npz" in err
+
+
+def test_a_clip_shorter_than_the_window_is_named_by_its_file(tmp_path, capsys):
+    """Reliability table: the line named the motion's id (``builtin/walk_straight/…``), not the file given."""
+    (motion,) = builtin_motions(1, seed=7, n_frames=40, split="test")
+    save_motion(tmp_path / "short.npz", motion)
+    rc, _, err = _run(["--evaluate", tmp_path / "short.npz"], capsys)
+    assert rc == 2 and err.strip() == (f"hcm-train-prior: {tmp_path / 'short.npz'}: expected a motion of at least 128 "
+                                       "frames at 30 fps (the prior's window), got 40")
 
 
 def test_sigterm_ends_the_run_as_ctrl_c_does(monkeypatch, tmp_path, capsys):

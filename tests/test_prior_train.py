@@ -53,6 +53,34 @@ def test_config_round_trip_and_validation():
         T.TrainConfig.from_dict({"bogus": 1})
 
 
+def test_a_nan_log_variance_and_a_negative_seed_are_refused():
+    """Reliability table: ``--logvar-init nan`` trained (NaN losses, 44 minutes of nothing); ``--seed -1`` too."""
+    with pytest.raises(HCMInputError, match=r"TrainConfig.logvar_init: expected a finite number, got nan"):
+        T.TrainConfig(logvar_init=float("nan"))
+    with pytest.raises(HCMInputError, match=r"TrainConfig.seed: expected a finite number >= 0, got -1"):
+        T.TrainConfig(seed=-1)
+    assert T.TrainConfig(logvar_init=-9.0).logvar_init == -9.0
+
+
+@pytest.mark.parametrize("content", [b"not a checkpoint", None])
+def test_a_broken_checkpoint_is_refused_and_kept(windows, tmp_path: Path, content):
+    """Reliability table: a checkpoint that torch cannot read was an UnpicklingError traceback; one of the
+    right config whose state is missing a key a KeyError. It is refused, named, and left where it was."""
+    ckpt = tmp_path / "p.ckpt"
+    if content is None:  # a checkpoint of this very run, with its model state gone
+        T.train_prior(TINY, out=tmp_path / "p.pt", progress=False, windows=windows, max_steps=1)
+        state = torch.load(ckpt, weights_only=True)
+        del state["vae"]
+        torch.save(state, ckpt)
+    else:
+        ckpt.write_bytes(content)
+    before = ckpt.read_bytes()
+    with pytest.raises(HCMInputError, match=r"p.ckpt: expected a checkpoint of hcm-train-prior to resume \(or "
+                                            r"--no-resume to start afresh\), got "):
+        T.train_prior(TINY, out=tmp_path / "p.pt", progress=False, windows=windows)
+    assert ckpt.read_bytes() == before and not (tmp_path / "p.pt").exists()
+
+
 def test_tiny_run_lowers_its_loss(windows, tmp_path: Path):
     out = T.train_prior(TINY, out=tmp_path / "p.pt", progress=False, windows=windows)
     assert out == tmp_path / "p.pt" and out.is_file() and not out.with_suffix(".ckpt").exists()

@@ -212,6 +212,19 @@ def test_bad_input_exits_2_with_one_line(sleepy, obs, tmp_path, capsys):
                      "observations.json: key 'format': expected 'hcm-observations'")
 
 
+def test_a_seed_out_of_range_or_an_out_under_a_file_exits_2_before_anything(obs, tmp_path, capsys):
+    """Reliability table: ``--seed -1`` ran (numpy refuses a negative seed where a method seeds from it),
+    ``--seed 10**23`` was torch's overflow traceback, ``--out FILE/pred`` a NotADirectoryError traceback."""
+    out = tmp_path / "pred"
+    for seed in ("-1", str(10**23)):
+        _one_line_exit_2(["direct", "--obs", str(obs), "--out", str(out), "--seed", seed], capsys,
+                         f"--seed: expected an integer in [0, 2**64), got {seed}")
+    (tmp_path / "file").write_text("x")
+    _one_line_exit_2(["direct", "--obs", str(obs), "--out", str(tmp_path / "file" / "pred")], capsys,
+                     "file/pred: expected a folder for the predictions (--out), got a path under the file")
+    assert not out.exists() and (tmp_path / "file").read_text() == "x"
+
+
 def test_interrupt_keeps_finished_sequences_and_nothing_of_the_partial_one(sleepy, obs, tmp_path, monkeypatch):
     out = tmp_path / "pred"
     real = runner.write_prediction

@@ -133,6 +133,9 @@ def test_bad_config_and_bad_spec_are_refused(tmp_path):
         GeneratorConfig(camera="drone")
     with pytest.raises(HCMInputError, match="--motions"):
         GeneratorConfig(motions=str(tmp_path / "nowhere"))
+    (tmp_path / "folder.json").mkdir()  # reliability table: a folder given as the spec was "no such file"
+    with pytest.raises(FormatError, match="folder.json: expected a sequence spec .*, got a folder, not a file"):
+        read_spec(tmp_path / "folder.json")
     bad = tmp_path / "spec.json"
     bad.write_text('{"schema": "hcm-spec/0"}')
     with pytest.raises(FormatError, match="schema"):
@@ -142,6 +145,34 @@ def test_bad_config_and_bad_spec_are_refused(tmp_path):
     bad.write_text(json.dumps(spec))
     with pytest.raises(FormatError, match="camera"):
         read_spec(bad)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("n_frames", "eight", "key 'n_frames': expected an integer >= 1, got 'eight'"),
+    ("n_frames", 0, "key 'n_frames': expected an integer >= 1, got 0"),
+    ("fps", None, "key 'fps': expected a frame rate > 0, got None"),
+    ("width", 8.5, "key 'width': expected an integer >= 1, got 8.5"),
+    ("people", {}, "key 'people': expected a list of one or more people, got {}"),
+    ("people", [], "key 'people': expected a list of one or more people, got []"),
+    ("people", ["walk"], "key 'people.0': expected a person's spec, got TypeError"),
+    ("camera_target", 5, "key 'camera_target': expected an integer in [0, 1), got 5"),
+])
+def test_a_bad_spec_value_is_named_by_its_key_before_a_worker_starts(tmp_path, capsys, key, value, message):
+    """Reliability table: ``"n_frames": "eight"`` was "expected a well-formed sequence spec, got ValueError:
+    invalid literal for int()", naming no key; ``"people": {}`` passed the reader and failed in the worker
+    (exit 1, "joints_world must hold at least one person")."""
+    from generator.cli import main as generate_main
+
+    spec = make_spec(GeneratorConfig(seed=0, **{**SMALL, "people": (1, 1)}), 0).to_dict()
+    spec[key] = value
+    bad = tmp_path / "spec.json"
+    bad.write_text(json.dumps(spec))
+    with pytest.raises(FormatError) as err:
+        read_spec(bad)
+    assert str(err.value).startswith(f"{bad}: {message}"), str(err.value)
+    assert generate_main(["--from-spec", str(bad), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip().startswith(f"hcm-generate: {bad}: {message}")
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_rerun_compares_the_recorded_settings_without_opening_their_paths(tmp_path, capsys):

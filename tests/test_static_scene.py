@@ -148,6 +148,12 @@ def good_file(tmp_path) -> Path:
                                       mesh_vertex_offsets=np.array([0, 3]), mesh_face_offsets=np.array([0, 1])),
      "its own vertices"),
     ("mesh_face_offsets", lambda z: z.update(mesh_face_offsets=np.array([3])), "offsets from 0 to 0"),
+    # Found by tests/test_fuzz_readers.py: both read, then the first query was an IndexError, or a MemoryError
+    # (a sliver triangle with a vertex 1e9 m out asked for 1e15 surface samples).
+    ("navigable_cells", lambda z: z.update(navigable_cells=np.zeros((0, 4), dtype=bool)), "a non-empty grid"),
+    ("mesh_vertices", lambda z: z.update(mesh_vertices=np.array([[0.0, 0, 0], [1e9, 0, 0], [0, 1, 0]]),
+                                         mesh_faces=np.array([[0, 1, 2]]), mesh_vertex_offsets=np.array([0, 3]),
+                                         mesh_face_offsets=np.array([0, 1])), "at most 30,000,000 surface samples"),
 ])
 def test_bad_file_names_file_and_key(good_file, key, damage, expected):
     z = dict(load_npz(good_file))

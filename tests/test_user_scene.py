@@ -2,6 +2,7 @@
 subprocess; conversion to metres / +Z up, the height map, the obstacle distance bound, the navigable
 grid, the hash check, and placement + a camera on the loaded scene."""
 
+import functools
 import json
 import math
 import shutil
@@ -266,12 +267,22 @@ def test_round_trip_and_hash_check(files):
     assert s.sha256 in str(err.value) and file_sha256(path) not in str(err.value)
 
 
+@functools.lru_cache(maxsize=1)
+def _drawn_people() -> str:
+    """The people of a drawn 24-frame spec, as JSON (a spec holds one or more; the reader refuses none)."""
+    from generator.spec import GeneratorConfig, make_spec
+
+    config = GeneratorConfig(seed=0, n_frames=24, width=160, height=90, people=(1, 1))
+    return json.dumps(make_spec(config, 0).to_dict()["people"])
+
+
 def _spec_with_scene(folder, scene: dict):
-    """A minimal spec.json (no people) in ``folder/seq_00000`` whose scene is ``scene``."""
+    """A minimal spec.json (one drawn person, no camera) in ``folder/seq_00000`` whose scene is ``scene``."""
     seq = folder / "seq_00000"
     seq.mkdir(parents=True)
     spec = {"schema": "hcm-spec/1", "name": "seq_00000", "index": 0, "dataset_seed": 0, "seed": 0, "n_frames": 24,
-            "fps": 30.0, "width": 160, "height": 90, "body_model": "anny", "scene": scene, "people": [],
+            "fps": 30.0, "width": 160, "height": 90, "body_model": "anny", "scene": scene,
+            "people": json.loads(_drawn_people()),
             "camera": {}, "camera_target": 0, "placement": {}, "attempts": []}
     (seq / "spec.json").write_text(json.dumps(spec))
     return seq / "spec.json"

@@ -98,8 +98,9 @@ class PaceConfig:
     vae_min_sigma: float = 0.1
     # Keypoints below this confidence are not used at all (the detector's dropped joints have 0).
     min_confidence: float = 0.05
-    # Points behind or this close to a camera are left out of E_PCL (m, in world units).
-    pcl_min_depth: float = 0.1
+    # Points behind or this close to a camera are left out of E_PCL, as a share of the map's median
+    # depth (ours): relative, so a stage that shrinks s cannot push the map under the floor (docs/pace.md).
+    pcl_min_depth: float = 0.05
     # Stage plan.
     stages: tuple[Stage, ...] = field(default_factory=paper_stages)
 

@@ -104,6 +104,11 @@ class PaceModel(nn.Module):
         t = t + torch.stack([torch.zeros_like(v.h0), torch.zeros_like(v.h0), v.h0], -1)
         return R, t
 
+    def pcl_depth_floor(self) -> Tensor:
+        """E_PCL's depth floor (m): ``pcl_min_depth`` times the map's median depth, scaled by s with the
+        map, so the share of observations it keeps does not change when a stage moves s."""
+        return self.config.pcl_min_depth * self.problem.pcl_median_depth_slam * torch.exp(self.vars.log_s.detach())
+
     def points_world(self) -> Tensor:
         v, p = self.vars, self.problem
         R0 = axis_angle_to_matrix(v.r0) @ p.R0_init
@@ -186,7 +191,7 @@ class PaceModel(nn.Module):
                 f = p.pcl_frame
                 X = self.points_world()[p.pcl_point][:, None]                       # (Q, 1, 3)
                 uv, zc = losses.project(X, R_wc[f], t_wc[f], p.K[f])
-                w = (zc[:, 0] > cfg.pcl_min_depth).to(uv.dtype)[:, None]
+                w = (zc[:, 0] > self.pcl_depth_floor()).to(uv.dtype)[:, None]
                 vals["pcl"] = losses.reprojection(uv, p.pcl_uv[:, None], w, cfg.sigma_px)
             else:
                 vals["pcl"] = t_wc.new_zeros(())

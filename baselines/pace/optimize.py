@@ -79,7 +79,7 @@ def run_stage(model: PaceModel, stage: Stage, *, progress: Progress | None = Non
 def camera_transform_report(model: PaceModel) -> dict[str, float]:
     """``scale``, ``h0``, ``r0_deg`` and ``pcl_in_front`` (share of E_PCL's observations in front of their
     camera, 1.0 without observations) of the current variables."""
-    v, p, cfg = model.vars, model.problem, model.config
+    v, p = model.vars, model.problem
     with torch.no_grad():
         out = {"scale": float(torch.exp(v.log_s)), "h0": float(v.h0), "r0_deg": float(torch.rad2deg(v.r0.norm()))}
         front = 1.0
@@ -87,7 +87,7 @@ def camera_transform_report(model: PaceModel) -> dict[str, float]:
             R_wc, t_wc = model.camera()
             f = p.pcl_frame
             _, z = losses.project(model.points_world()[p.pcl_point][:, None], R_wc[f], t_wc[f], p.K[f])
-            front = float((z[:, 0] > cfg.pcl_min_depth).to(z.dtype).mean())  # E_PCL's own depth test
+            front = float((z[:, 0] > model.pcl_depth_floor()).to(z.dtype).mean())  # E_PCL's own depth test
         out["pcl_in_front"] = front
     return {k: round(val, 6) for k, val in out.items()}
 

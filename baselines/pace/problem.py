@@ -90,6 +90,7 @@ class PaceProblem:
     pcl_frame: Tensor                # (Q,)
     pcl_point: Tensor                # (Q,)
     pcl_uv: Tensor                   # (Q, 2)
+    pcl_median_depth_slam: float     # median depth of those observations in their SLAM cameras (SLAM units)
     report: dict
 
     @property
@@ -323,6 +324,12 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
             inside = (po[:, 2] >= b[:, 0]) & (po[:, 2] <= b[:, 2]) & (po[:, 3] >= b[:, 1]) & (po[:, 3] <= b[:, 3])
             keep &= ~inside
     po = po[keep]
+    pcl_depth = 1.0
+    if len(po):  # the map's own depth scale, so E_PCL's depth floor means the same in any SLAM's unit
+        f, i = po[:, 0].astype(int), po[:, 1].astype(int)
+        z_cam = np.einsum("qj,qj->q", pts[i] - t_s[f], R_s[f][:, :, 2])        # (R_wc^T (X - t))_z
+        if (z_cam > 0).any():
+            pcl_depth = float(np.median(z_cam[z_cam > 0]))
 
     obs_flat_np = np.concatenate(obs_flat)
     pose_weight = (lay.weight * torch.as_tensor(observed)[lay.index]).to(f64)
@@ -333,7 +340,8 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
     long = torch.long
     report = {"R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": lay.n_windows,
               "n_flat_frames": lay.n_frames, "leg_ratio": ratio.tolist(), "pcl_observations": int(len(po)),
-              "pcl_observations_in_boxes": int((~keep).sum()), **fit_info}
+              "pcl_observations_in_boxes": int((~keep).sum()),
+              "pcl_median_depth_slam": pcl_depth, **fit_info}
     pairs = tuple(p.to(device) for p in overlap_pairs(lay))
     return PaceProblem(
         name=obs.name, n_frames=T, image_size=(int(W_img), int(H_img)), track_ids=[t.track_id for t in tracks],
@@ -348,6 +356,6 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         mu_local=to(lat["mu_local"]), sigma_local=to(sig(lat["logvar_local"])),
         yaw0=to(yaw0), beta0=to(beta0), R0_init=to(R0), log_s0=float(np.log(s)), h0_init=h0,
         start0=to(starts), points=to(pts), pcl_frame=to(po[:, 0], long), pcl_point=to(po[:, 1], long),
-        pcl_uv=to(po[:, 2:4]), report=report,
+        pcl_uv=to(po[:, 2:4]), pcl_median_depth_slam=pcl_depth, report=report,
     )
 

@@ -150,8 +150,10 @@ def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | Noise
     if slam not in SLAM_MODES:
         raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
     preset = get_preset(noise)
+    if seed < 0:  # numpy's generators take no negative seed
+        raise HCMInputError(f"--seed: expected an integer >= 0, got {seed}")
     ds = Dataset(dataset)
-    names = ds.sequence_names if sequences is None else list(sequences)
+    names = ds.sequence_names if sequences is None else ds.known(list(sequences))  # refused before a write
     out = check_out_folder(out, "the observations")
     write_observations_record(out, {"dataset": str(ds.root.resolve()), "dataset_sequences": ds.sequence_names,
                                     "noise": preset.name, "noise_params": preset.to_dict(), "seed": int(seed),

@@ -2,13 +2,17 @@
 
     hcm-train-prior [--motions builtin[,PATH...]] [--clips N] [--size S] [--epochs N] [--seed S] --out prior.pt
     hcm-train-prior --evaluate MOTION.npz... [--weights W] [--fit-steps 300]
+    hcm-train-prior --finetune-translation [--weights BASE] [--steps N] [--seed S] --out prior.pt
 
 Training is seeded and resumable: a rerun with the same arguments continues from ``OUT.ckpt``
 (Ctrl-C or SIGTERM writes it and exits 130). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
 one row per motion (frames, round-trip MPJPE of encode → decode with the true translation, latent-fit
 MPJPE after ``--fit-steps`` Adam steps on z; mm, means over the clip's windows) and as the last line
 ``mean roundtrip_mm X fit_mm Y`` (means over the motions). Motions: HCM ``motion.npz``, AMASS
-``.npz``, CMU ``.amc`` (its ``.asf`` beside it) or ``.bvh``. Exit 0 ok, 2 bad input (one line).
+``.npz``, CMU ``.amc`` (its ``.asf`` beside it) or ``.bvh``. ``--finetune-translation`` runs the
+second training phase (``baselines.prior.finetune``): the translation network of ``--weights`` (default
+the shipped prior) trained further on the VAE's decoding of windows with detector-like errors, written
+with the VAE unchanged to ``--out``. Exit 0 ok, 2 bad input (one line).
 """
 
 from __future__ import annotations
@@ -18,20 +22,16 @@ import signal
 import sys
 from pathlib import Path
 
+from hcm.cli import ArgumentParser
 from hcm.errors import FormatError, HCMInputError
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
-        print(f"hcm-train-prior: {message}", file=sys.stderr)
-        raise SystemExit(2)
+from hcm.io.validate import check_out_file
 
 
 def _parser() -> argparse.ArgumentParser:
     from .train import TrainConfig
 
     d = TrainConfig()
-    ap = _Parser(prog="hcm-train-prior", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="hcm-train-prior", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--motions", default=d.motions, help="builtin and/or folders, comma-separated (default builtin)")
     ap.add_argument("--clips", type=int, default=d.clips, help=f"procedural train clips (default {d.clips})")
     ap.add_argument("--size", default=d.size, help=f"decoder size s, m or l (default {d.size})")
@@ -47,6 +47,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--evaluate", nargs="+", type=Path, metavar="MOTION", help="motion files to evaluate")
     ap.add_argument("--weights", type=Path, help="weights for --evaluate (default: the shipped prior)")
     ap.add_argument("--fit-steps", type=int, default=300, help="latent-fit Adam steps for --evaluate")
+    ap.add_argument("--finetune-translation", action="store_true",
+                    help="the second phase: fine-tune the translation network of --weights on detector-like input")
+    ap.add_argument("--steps", type=int, default=None, help="Adam steps of --finetune-translation (default 2000)")
     return ap
 
 
@@ -74,19 +77,21 @@ def evaluate(paths: list[Path], *, weights: Path | None, fit_steps: int) -> int:
     import torch
 
     from .api import MotionPrior
-    from .data import at_fps
+    from .data import WINDOW, at_fps
     from .evaluate import evaluation_windows, latent_fit_mpjpe, roundtrip_mpjpe
 
     if fit_steps < 0:
         raise HCMInputError(f"--fit-steps: expected an integer >= 0, got {fit_steps}")
     motions = [at_fps(read_motion(p)) for p in paths]  # read all first: a bad file fails before any work
+    for path, motion in zip(paths, motions):
+        if motion.n_frames < WINDOW:
+            raise HCMInputError(f"{path}: expected a motion of at least {WINDOW} frames at 30 fps (the prior's "
+                                f"window), got {motion.n_frames}")
     prior = MotionPrior.load(weights)
     rt_all, fit_all = [], []
     print(f"{'motion':40s} {'frames':>7s} {'roundtrip_mm':>13s} {'fit_mm':>8s}")
     for path, motion in zip(paths, motions):
         ws = evaluation_windows(motion, rest_joints=prior.rest_joints)
-        if len(ws) == 0:
-            raise HCMInputError(f"{path}: {motion.n_frames} frames at 30 fps; expected at least {prior.window}")
         with torch.no_grad():
             rt = float(roundtrip_mpjpe(prior, ws).mean())
         fit = float(latent_fit_mpjpe(prior, ws, steps=fit_steps).mean())
@@ -104,6 +109,7 @@ def train(args: argparse.Namespace) -> int:
 
     if args.out is None:
         raise HCMInputError("--out: expected the weights file to write (prior.pt), or --evaluate MOTION...")
+    check_out_file(args.out, "the .pt weights")  # before hours of training, not after
     if args.threads < 1:
         raise HCMInputError(f"--threads: expected an integer >= 1, got {args.threads}")
     for src in [s.strip() for s in args.motions.split(",") if s.strip()]:
@@ -125,11 +131,48 @@ def train(args: argparse.Namespace) -> int:
     return 0
 
 
+def finetune(args: argparse.Namespace) -> int:
+    import torch
+
+    from .api import SHIPPED, MotionPrior
+    from .finetune import FinetuneConfig, finetune_translation, write_finetuned
+    from .train import TrainConfig, training_windows
+
+    if args.out is None or args.out.suffix != ".pt":
+        raise HCMInputError(f"--out: expected the .pt weights file to write, got {args.out}")
+    if args.threads < 1:
+        raise HCMInputError(f"--threads: expected an integer >= 1, got {args.threads}")
+    base = SHIPPED if args.weights is None else args.weights
+    if args.out.resolve() == Path(base).resolve():
+        raise HCMInputError(f"--out: {args.out} is the base weights file; write the fine-tuned prior elsewhere")
+    config = FinetuneConfig(seed=args.seed, **({} if args.steps is None else {"steps": args.steps}))
+    prior = MotionPrior.load(base)
+    torch.set_num_threads(args.threads)
+    from hcm.io.atomic import file_sha256
+
+    windows = training_windows(TrainConfig.from_dict(prior.config))  # the base's own training data
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        state, record = finetune_translation(prior, windows, config, checkpoint=args.out.with_suffix(".ckpt"),
+                                             progress=True, base_sha256=file_sha256(Path(base)))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    write_finetuned(Path(base), args.out, state, record)
+    print(f"{args.out}: written ({args.out.with_suffix('.json').name} beside it)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.evaluate:
             return evaluate(list(args.evaluate), weights=args.weights, fit_steps=args.fit_steps)
+        if args.finetune_translation:
+            return finetune(args)
         return train(args)
     except HCMInputError as e:
         print(f"hcm-train-prior: {e}", file=sys.stderr)

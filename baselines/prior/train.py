@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from hcm.errors import HCMInputError
+from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import atomic_open, file_sha256, write_json
 from hcm.motion.core import split_of
 from hcm.torch_geometry import forward_kinematics, geodesic_angle
@@ -110,10 +110,12 @@ class TrainConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "clips" else 1):
                 raise HCMInputError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
-        for name in ("lr", "lr_final", "kl_weight", "grad_clip", "trans_lr", "w_rot", "w_joints", "w_contacts"):
+        for name in ("lr", "lr_final", "kl_weight", "grad_clip", "trans_lr", "w_rot", "w_joints", "w_contacts",
+                     "logvar_init", "seed", "warmup"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise HCMInputError(f"TrainConfig.{name}: expected a finite number >= 0, got {v!r}")
+            signed = name == "logvar_init"  # a log-variance: negative is the usual start
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or (v < 0 and not signed):
+                raise HCMInputError(f"TrainConfig.{name}: expected a finite number{'' if signed else ' >= 0'}, got {v!r}")
         if not self.sources():
             raise HCMInputError("TrainConfig.motions: expected 'builtin' and/or folders, got nothing")
 
@@ -177,7 +179,8 @@ def training_windows(config: TrainConfig, *, cache: bool = True) -> WindowSet:
         raise AssertionError("a test-split motion reached the training data")
     ws = motion_windows(motions, rest_joints=mid_rest_joints(), stride=config.stride, split="train")
     if len(ws) == 0:
-        raise HCMInputError(f"motions {config.motions!r}: no 128-frame window of the train split")
+        raise HCMInputError(f"--motions {config.motions!r} with --clips {config.clips}: expected at least one "
+                            f"128-frame window of the train split, got none")
     assert_train_only(ws)
     if cache:
         d = {k: getattr(ws, k) for k in ("root_orient", "local_rot", "transl", "contacts", "joints", "rest_joints")}
@@ -284,9 +287,35 @@ def build_models(config: TrainConfig) -> tuple[MotionVAE, torch.nn.Module]:
 
 # ---------------------------------------------------------------- the run
 
+def optimizer_step(opt: torch.optim.Optimizer, loss: Tensor, module: torch.nn.Module, grad_clip: float) -> None:
+    """One step of ``opt`` on ``loss``, the gradient norm of ``module`` clipped to ``grad_clip`` (0: not)."""
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(module.parameters(), grad_clip)
+    opt.step()
+
+
 def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     with atomic_open(path, "wb") as f:
         torch.save(state, f)
+
+
+def _checkpoint_error(ckpt: Path, exc: BaseException) -> FormatError:
+    return FormatError(ckpt, None, "a checkpoint of hcm-train-prior to resume (or --no-resume to start afresh)",
+                       f"{type(exc).__name__}: {exc}"[:200])
+
+
+def _read_checkpoint(ckpt: Path) -> dict[str, Any]:
+    """The training state in ``ckpt``; a file that is no checkpoint is a :class:`FormatError` (it is kept:
+    the run stops rather than overwrite what may be hours of training)."""
+    try:
+        st = torch.load(ckpt, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - a truncated zip, a text file, a pickle of other objects
+        raise _checkpoint_error(ckpt, exc) from None
+    if not isinstance(st, dict):
+        raise _checkpoint_error(ckpt, TypeError(f"a {type(st).__name__}, not a dict"))
+    return st
 
 
 def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress: bool = True,
@@ -331,13 +360,16 @@ def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress
     opt_t = torch.optim.Adam(trans.parameters(), lr=config.trans_lr)
     step, history = 0, []
     if resume and ckpt.is_file():
-        st = torch.load(ckpt, map_location="cpu", weights_only=True)
+        st = _read_checkpoint(ckpt)
         if st.get("config") == config.to_dict() and st.get("data_version") == dv:
-            vae.load_state_dict(st["vae"])
-            trans.load_state_dict(st["translation"])
-            opt_v.load_state_dict(st["opt_vae"])
-            opt_t.load_state_dict(st["opt_translation"])
-            step, history = int(st["step"]), list(st["history"])
+            try:
+                vae.load_state_dict(st["vae"])
+                trans.load_state_dict(st["translation"])
+                opt_v.load_state_dict(st["opt_vae"])
+                opt_t.load_state_dict(st["opt_translation"])
+                step, history = int(st["step"]), list(st["history"])
+            except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+                raise _checkpoint_error(ckpt, exc) from None
         elif progress:
             print(f"{ckpt}: written by another config or data; starting afresh")
 
@@ -368,17 +400,9 @@ def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress
                                     config.warmup)
                 loss, parts = vae_loss(vae, batch, config, kl_w=kl_weight_at(step, total, config),
                                        generator=_stream(config.seed, 4, step))
-                opt_v.zero_grad(set_to_none=True)
-                loss.backward()
-                if config.grad_clip > 0:
-                    torch.nn.utils.clip_grad_norm_(vae.parameters(), config.grad_clip)
-                opt_v.step()
+                optimizer_step(opt_v, loss, vae, config.grad_clip)
                 t_loss, _ = translation_loss(trans, batch)
-                opt_t.zero_grad(set_to_none=True)
-                t_loss.backward()
-                if config.grad_clip > 0:
-                    torch.nn.utils.clip_grad_norm_(trans.parameters(), config.grad_clip)
-                opt_t.step()
+                optimizer_step(opt_t, t_loss, trans, config.grad_clip)
                 step += 1
                 history.append({"step": step, **parts, "translation_loss": float(t_loss.detach())})
                 bar.update(task, completed=step,

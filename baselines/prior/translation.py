@@ -272,11 +272,13 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
         ``root_err_share``: mean over windows walking ≥ :data:`MIN_WALK` m (pelvis xy path) of
         |predicted − true root xy at the last frame| / distance walked (NaN when none walks that far);
         ``n_walking``: how many windows that mean covers; ``contact_f1``: F1 of p > 0.5 against the
-        labels on the ankles and feet (all frames pooled); ``height_mae_mm``: mean |height error|.
+        labels on the ankles and feet (all frames pooled); ``height_mae_mm``: mean |height error|;
+        ``walk_ratio``: mean over the same windows of the predicted pelvis xy path length over the true one
+        (below 1: the network walks short).
     """
     was_training = net.training
     net.eval()
-    shares, tp, fp, fn, h_err, n_h = [], 0.0, 0.0, 0.0, 0.0, 0
+    shares, ratios, tp, fp, fn, h_err, n_h = [], [], 0.0, 0.0, 0.0, 0.0, 0
     try:
         for i in range(0, len(windows), batch):
             w = windows.subset(slice(i, i + batch))
@@ -285,6 +287,8 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
             walked = torch.linalg.norm(w.transl[:, 1:, :2] - w.transl[:, :-1, :2], dim=-1).sum(1)
             keep = walked >= MIN_WALK
             shares.append(end_err[keep] / walked[keep])
+            path = torch.linalg.norm(out["transl"][:, 1:, :2] - out["transl"][:, :-1, :2], dim=-1).sum(1)
+            ratios.append(path[keep] / walked[keep])
             pred = out["contacts"][..., list(FOOT_CONTACTS)] > 0.5
             gt = w.contacts[..., list(FOOT_CONTACTS)] > 0.5
             tp += float((pred & gt).sum())
@@ -295,10 +299,12 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
     finally:
         net.train(was_training)
     share = torch.cat(shares) if shares else torch.zeros(0)
+    ratio = torch.cat(ratios) if ratios else torch.zeros(0)
     denom = 2 * tp + fp + fn
     return {
         "root_err_share": float(share.mean()) if share.numel() else float("nan"),
         "n_walking": int(share.numel()),
         "contact_f1": 2 * tp / denom if denom > 0 else float("nan"),
         "height_mae_mm": 1000.0 * h_err / max(n_h, 1),
+        "walk_ratio": float(ratio.mean()) if ratio.numel() else float("nan"),
     }

@@ -93,6 +93,23 @@ def _part_of_bone(name: str) -> str:
     raise ValueError(f"No body part for Anny bone {name!r}")
 
 
+#: What Warp's C core prints on file descriptor 2 when it finds no CUDA driver: expected on a CPU machine.
+WARP_NO_CUDA_DRIVER = "Could not find or load the NVIDIA CUDA driver"
+
+
+def _start_warp_quietly(warp) -> None:
+    """``warp.init()`` without its notice of a missing CUDA driver, which would otherwise stand on stderr
+    before every command's own lines (a bad input's message is to be the one line there); whatever else
+    Warp prints while starting still goes to stderr."""
+    from hcm.io.frames import library_output
+
+    with library_output() as lines:
+        warp.init()
+    for line in lines:
+        if WARP_NO_CUDA_DRIVER not in line:
+            print(line, file=sys.stderr)
+
+
 class AnnyBody(BodyModel):
     """HCM-24 interface over one ``anny.Anny()`` instance (a submodule; float64 on the CPU unless
     a copy is moved with :meth:`to_copy`)."""
@@ -112,6 +129,8 @@ class AnnyBody(BodyModel):
             warp = None
         if warp is not None and hasattr(warp.config, "log_level"):
             warp.config.log_level = max(warp.config.log_level, logging.WARNING)
+        if warp is not None:
+            _start_warp_quietly(warp)
         with contextlib.redirect_stdout(sys.stderr):
             # A submodule: it moves with .to(). Built in float64 (Anny's default), whatever it becomes.
             self.model = anny.Anny(pose_parameterization="local-ref").to(_DTYPE)

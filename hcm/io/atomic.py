@@ -17,6 +17,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from hcm.errors import HCMInputError
+
 
 def _umask() -> int:
     """The process's umask (read by setting and restoring it: there is no getter)."""
@@ -27,10 +29,20 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
-    """Open a temporary file beside ``path``; on success it is fsynced and renamed to ``path``."""
+    """Open a temporary file beside ``path``; on success it is fsynced and renamed to ``path``.
+
+    A ``path`` that cannot take a file (an existing folder, a file where one of its folders should be, a
+    folder without write permission) is an :class:`~hcm.errors.HCMInputError` naming it, before anything
+    is written."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    if path.is_dir():
+        raise HCMInputError(f"{path}: expected a file to write, got an existing folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:  # a file where a folder should be, no permission: the path given is at fault
+        raise HCMInputError(f"{path}: expected a place to write a file, got {type(exc).__name__}: "
+                            f"{exc.strerror} ({exc.filename})") from None
     try:
         # mkstemp creates 0600; give the file the mode open() would (0666 less the umask), so a dataset
         # written under umask 022 is readable by the group like its PNGs.

@@ -281,7 +281,14 @@ class Dataset:
     def sequence_names(self) -> list[str]:
         return [s["name"] for s in self.index["sequences"]]
 
+    def known(self, names: list[str]) -> list[str]:
+        """``names`` if the index lists every one, else a :class:`FormatError` naming the first it lacks
+        (for a command to refuse its ``--sequences`` before it writes anything)."""
+        for name in names:
+            if name not in self.sequence_names:
+                raise FormatError(self.root / "index.json", "sequences", f"a sequence named {name!r}", "none")
+        return names
+
     def sequence(self, name: str, *, person_keys: tuple[str, ...] | None = None) -> SequenceGT:
-        if name not in self.sequence_names:
-            raise FormatError(self.root / "index.json", "sequences", f"a sequence named {name!r}", "none")
+        self.known([name])
         return read_sequence(self.root / name, person_keys=person_keys)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hcm.errors import FormatError
+from hcm.io.validate import missing_file
 
 #: File name of frame ``i`` in each per-frame folder.
 FRAME_NAME = "{:06d}"
@@ -126,7 +127,7 @@ def read_depth_exr(path: str | Path) -> np.ndarray:
     """Planar depth ``(H, W)`` float32 from ``depth/*.exr`` (channel ``Z``)."""
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "a depth EXR file", "no such file")
+        raise FormatError(path, None, "a depth EXR file", missing_file(path))
     channels = read_exr_channels(path)
     if "Z" not in channels:
         raise FormatError(path, "Z", "a float32 depth channel 'Z'", f"channels {sorted(channels)}")
@@ -155,7 +156,7 @@ def read_mask_png(path: str | Path) -> np.ndarray:
 
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "a 16-bit instance-mask PNG", "no such file")
+        raise FormatError(path, None, "a 16-bit instance-mask PNG", missing_file(path))
     try:
         with Image.open(path) as im:
             if im.mode not in ("I;16", "I;16B", "I"):
@@ -176,6 +177,6 @@ def read_rgb_png(path: str | Path) -> np.ndarray:
 
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "an RGB PNG", "no such file")
+        raise FormatError(path, None, "an RGB PNG", missing_file(path))
     with Image.open(path) as im:
         return np.array(im.convert("RGB"))

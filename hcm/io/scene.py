@@ -43,6 +43,10 @@ TERRAIN_KINDS = ("waves", "grid")
 #: Spacing of the surface samples of obstacle meshes, metres, and the cap on their number.
 SAMPLE_SPACING = 0.05
 MAX_SAMPLES = 3_000_000
+#: The most fine surface samples a read ``scene_static.npz`` may ask for (its meshes at its spacing):
+#: the cap above bounds them by the area, but a sliver triangle (one vertex far off) still takes about
+#: (edge / spacing)² samples on its barycentric grid, terabytes for a vertex a million kilometres out.
+MAX_READ_SAMPLES = 10 * MAX_SAMPLES
 
 
 def check_xy(xy, name: str = "xy") -> np.ndarray:
@@ -190,11 +194,38 @@ class Mesh:
         return self.vertices[self.faces]
 
 
+def _subdivisions(tris: np.ndarray, spacing: float) -> np.ndarray:
+    """``(F,)`` float: how many sub-edges each triangle's longest edge is cut into at ``spacing``."""
+    L = np.max(np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2), axis=1)
+    return np.maximum(np.ceil(L / spacing), 1)
+
+
+def surface_sample_count(meshes, spacing: float = SAMPLE_SPACING) -> float:
+    """How many fine surface samples :class:`ObstacleField` would put on ``meshes`` (without making them)."""
+    allt = _triangles(meshes)
+    if not len(allt):
+        return 0.0
+    n = _subdivisions(allt, _field_spacing(allt, spacing))
+    return float(np.sum((n + 1) * (n + 2) / 2))
+
+
+def _triangles(meshes) -> np.ndarray:
+    tris = [np.asarray(m.vertices)[np.asarray(m.faces)] for m in meshes]
+    return np.concatenate(tris) if tris else np.zeros((0, 3, 3))
+
+
+def _field_spacing(allt: np.ndarray, spacing: float) -> float:
+    """The fine spacing asked for, grown so that about 2 samples per spacing² of area stay within MAX_SAMPLES."""
+    if not len(allt):
+        return float(spacing)
+    area = 0.5 * np.linalg.norm(np.cross(allt[:, 1] - allt[:, 0], allt[:, 2] - allt[:, 0]), axis=1).sum()
+    return float(max(spacing, math.sqrt(2.0 * area / MAX_SAMPLES)))
+
+
 def _surface_samples(tris: np.ndarray, spacing: float) -> np.ndarray:
     """Points ``(P, 3)`` on a barycentric grid of every triangle, sub-edges at most ``spacing`` long, so
     every surface point lies within ``spacing / sqrt(3)`` of a sample."""
-    L = np.max(np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2), axis=1)
-    n = np.maximum(np.ceil(L / spacing), 1).astype(np.int64)
+    n = _subdivisions(tris, spacing).astype(np.int64)
     out = []
     for k in np.unique(n):
         i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
@@ -256,11 +287,7 @@ class ObstacleField:
     def __init__(self, meshes, *, spacing: float = SAMPLE_SPACING):
         tris = [np.asarray(m.vertices)[np.asarray(m.faces)] for m in meshes]
         allt = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
-        if len(allt):
-            area = 0.5 * np.linalg.norm(np.cross(allt[:, 1] - allt[:, 0], allt[:, 2] - allt[:, 0]), axis=1).sum()
-            # About 2 samples per spacing^2 of area; coarser when that exceeds the cap.
-            spacing = max(spacing, math.sqrt(2.0 * area / MAX_SAMPLES))
-        self.spacing = float(spacing)
+        self.spacing = _field_spacing(allt, spacing)  # about 2 samples per spacing^2 of area, fewer past the cap
         self.h = self.spacing / math.sqrt(3.0) * (1.0 + 1e-9)  # the fine level's bound
         self.levels: list[tuple[cKDTree, float, float]] = []  # (tree, h, reach)
         if len(allt):
@@ -491,7 +518,13 @@ def read_static_scene(path: str | Path) -> StaticScene:
                               f"indices in [{int(f.min())}, {int(f.max())}]")
         meshes.append(Mesh(V[vo[k]:vo[k + 1]], f - vo[k]))
     spacing = _positive(path, z, "mesh_sample_spacing")
+    samples = surface_sample_count(meshes, spacing)
+    if samples > MAX_READ_SAMPLES:
+        raise FormatError(path, "mesh_vertices", f"meshes that at {spacing:g} m take at most {MAX_READ_SAMPLES:,} "
+                          "surface samples", f"{samples:.3g} (a triangle far longer than the scene?)")
     cells = arr("navigable_cells", ("nav_ny", "nav_nx"), "b")
+    if cells.size == 0:
+        raise FormatError(path, "navigable_cells", "a non-empty grid", str(cells.shape))
     nav = NavCells(tuple(arr("navigable_origin", (2,))), _positive(path, z, "navigable_cell"), cells)
     return StaticScene(id=_string(path, z, "scene_id"), family=_string(path, z, "family"), extent=tuple(extent),
                        indoor=indoor, terrain=terrain, primitives=prims, meshes=meshes, mesh_spacing=spacing,

@@ -58,18 +58,47 @@ def resolve_inside(base: str | Path, relative: Any, *, file: str | Path, key: st
     return Path(base).joinpath(*parts)
 
 
-def check_out_folder(path: str | Path, what: str) -> Path:
+def _file_above(path: Path) -> Path | None:
+    """The nearest folder of ``path`` that exists as something other than a folder (a file): no folder,
+    and so nothing, can be made under it."""
+    for parent in path.parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def check_out_folder(path: str | Path, what: str, *, flag: str = "--out") -> Path:
     """``path`` as a :class:`~pathlib.Path` unless a file stands there where a command's ``--out`` folder
-    for ``what`` (the dataset, the observations, the predictions) is to go."""
+    for ``what`` (the dataset, the observations, the predictions) is to go, or above it."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise FormatError(path, None, f"a folder for {what} (--out)", "an existing file")
+        raise FormatError(path, None, f"a folder for {what} ({flag})", "an existing file")
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise FormatError(path, None, f"a folder for {what} ({flag})", f"a path under the file {blocker}")
+    return path
+
+
+def check_out_file(path: str | Path, what: str, *, flag: str = "--out") -> Path:
+    """``path`` as a :class:`~pathlib.Path` unless a folder stands where a command's output file for
+    ``what`` (the results, a report, a motion) is to go, or a file stands above it: told before any work."""
+    path = Path(path)
+    if path.is_dir():
+        raise FormatError(path, None, f"a file for {what} ({flag})", "an existing folder")
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise FormatError(path, None, f"a file for {what} ({flag})", f"a path under the file {blocker}")
     return path
 
 
 def missing_folder(path: str | Path) -> str:
     """What stands at ``path`` where a folder was expected, for the "got" of a :class:`FormatError`."""
     return "a file, not a folder" if Path(path).exists() else "no such folder"
+
+
+def missing_file(path: str | Path) -> str:
+    """What stands at ``path`` where a file was expected, for the "got" of a :class:`FormatError`."""
+    return "a folder, not a file" if Path(path).is_dir() else "no such file"
 
 
 class NpzArrays(dict):
@@ -91,20 +120,38 @@ def load_npz(path: str | Path, *, keys: Callable[[str], bool] | None = None) -> 
     """
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "an existing .npz file", "no such file")
+        raise FormatError(path, None, "an existing .npz file", missing_file(path))
+    _check_readable(path, "a readable pickle-free .npz file")
     if not zipfile.is_zipfile(path):  # numpy would call a text file "pickled data"
         raise FormatError(path, None, "a readable pickle-free .npz file", "a file that is not a zip archive (an .npz is one)")
+    key = None
     try:
         with np.load(path, allow_pickle=False) as z:
-            return NpzArrays({k: z[k] for k in z.files if keys is None or keys(k)}, z.files)
+            arrays = {}
+            for key in z.files:
+                if keys is None or keys(key):
+                    arrays[key] = z[key]
+            return NpzArrays(arrays, z.files)
     except Exception as exc:  # a truncated zip, a pickle, not an npz at all
+        if key is not None and isinstance(exc, ValueError) and "allow_pickle" in str(exc):
+            raise FormatError(path, key, "a plain array (an .npz here holds no pickles)", "an object array") from None
         raise FormatError(path, None, "a readable pickle-free .npz file", f"{type(exc).__name__}: {exc}") from None
+
+
+def _check_readable(path: Path, expected: str) -> None:
+    """A :class:`FormatError` naming the reason when ``path`` cannot be opened (permissions, a folder)."""
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise FormatError(path, None, expected, f"{type(exc).__name__}: {exc.strerror or exc}") from None
 
 
 def load_json(path: str | Path) -> Any:
     path = Path(path)
     if not path.is_file():
-        raise FormatError(path, None, "an existing JSON file", "no such file")
+        raise FormatError(path, None, "an existing JSON file", missing_file(path))
+    _check_readable(path, "a readable JSON file")
     try:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hcm.cli import ArgumentParser
 from hcm.errors import HCMInputError
+from hcm.io.validate import check_out_file
 from hcm.motion import procedural
 from hcm.motion.core import SPLITS, TEST_FRACTION, Motion, load_motion, save_motion
 
@@ -63,15 +65,22 @@ def default_body_joints(motion: Motion) -> np.ndarray:
     return motion_joints(motion, rest)
 
 
+def _motion_out(out: str) -> Path:
+    """``--out`` of convert and sample: a ``.npz`` file that can be written, checked before any work."""
+    path = check_out_file(out, "the motion .npz")
+    if path.suffix.lower() != ".npz":
+        raise HCMInputError(f"{path}: the output must be a .npz file")
+    return path
+
+
 def _write(motion: Motion, out: Path) -> None:
-    if out.suffix.lower() != ".npz":
-        raise HCMInputError(f"{out}: the output must be a .npz file")
     save_motion(out, motion, joints_world=default_body_joints(motion))
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
+    out = _motion_out(args.out)
     motion = convert(Path(args.src), asf=Path(args.asf) if args.asf else None, motion_id=args.id)
-    _write(motion, Path(args.out))
+    _write(motion, out)
     print(f"{args.out}: {motion.id} ({motion.source}, {motion.split}), {motion.n_frames} frames at {motion.fps:g} fps")
     return 0
 
@@ -79,8 +88,11 @@ def _cmd_convert(args: argparse.Namespace) -> int:
 def _cmd_sample(args: argparse.Namespace) -> int:
     if args.family not in procedural.FAMILIES:
         raise HCMInputError(f"unknown motion family {args.family!r}; known: {', '.join(procedural.FAMILIES)}")
+    if args.seed < 0:  # numpy's generators take no negative seed
+        raise HCMInputError(f"--seed: expected an integer >= 0, got {args.seed}")
+    out = _motion_out(args.out)
     motion = procedural.sample(args.family, np.random.default_rng(args.seed))
-    _write(motion, Path(args.out))
+    _write(motion, out)
     print(f"{args.out}: {motion.id} ({motion.split}), {motion.n_frames} frames at {motion.fps:g} fps")
     return 0
 
@@ -103,6 +115,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     from hcm.motion.preview import render_preview
 
     src = Path(args.motion)
+    out = check_out_file(args.out, "the .png or .gif preview")
     motion = load_motion(src)
     joints = None
     with np.load(src, allow_pickle=False) as z:
@@ -110,14 +123,14 @@ def _cmd_preview(args: argparse.Namespace) -> int:
             joints = z["joints_world"].astype(np.float64)
     if joints is None or joints.shape != (motion.n_frames, 24, 3):
         joints = default_body_joints(motion)
-    out = render_preview(joints, Path(args.out), fps=motion.fps, contacts=motion.contacts,
+    out = render_preview(joints, out, fps=motion.fps, contacts=motion.contacts,
                          title=f"{motion.id} [{motion.source}, {motion.split}]")
     print(f"{out}: preview of {motion.id}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hcm-motion", description="Motions for HCM-bench (SMPL-24, 30 fps).")
+    parser = ArgumentParser(prog="hcm-motion", description="Motions for HCM-bench (SMPL-24, 30 fps).")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("convert", help="convert an AMC (+ASF), BVH or AMASS .npz clip to motion.npz")
     p.add_argument("src", help="the clip: .amc, .bvh or .npz (AMASS)")
