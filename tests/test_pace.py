@@ -169,6 +169,19 @@ def _model(obs, cfg=None):
     return PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
 
 
+def test_the_camera_in_stages_2_3_config_is_the_paper_plan_with_the_camera_freed_early():
+    """benchmarks/pace_camera_in_stages_2_3.json (docs/pace.md): the paper's stages but for the per-frame
+    camera, E_PCL and the camera smoothness in stages 2 and 3."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_camera_in_stages_2_3.json"
+    cfg, paper = PaceConfig.from_file(path), PaceConfig()
+    assert cfg.stages[0] == paper.stages[0] and cfg.stages[3] == paper.stages[3]
+    for stage, base in zip(cfg.stages[1:3], paper.stages[1:3]):
+        assert (stage.name, stage.steps, stage.lr) == (base.name, base.steps, base.lr)
+        assert set(stage.variables) == set(base.variables) | {"camera"}
+        assert set(stage.terms) == set(base.terms) | {"pcl", "cam_smooth"}
+    assert replace(cfg, stages=paper.stages) == paper  # nothing else differs
+
+
 def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
     from baselines.pace.model import GROUP_PARAMS
     from baselines.pace.optimize import run_stage

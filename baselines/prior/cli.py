@@ -45,7 +45,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     ap.add_argument("--out", type=Path, help="weights file to write (.pt)")
     ap.add_argument("--evaluate", nargs="+", type=Path, metavar="MOTION", help="motion files to evaluate")
-    ap.add_argument("--weights", type=Path, help="weights for --evaluate (default: the shipped prior)")
+    ap.add_argument("--weights", type=Path,
+                    help="weights for --evaluate, or the base of --finetune-translation (default: the shipped prior)")
     ap.add_argument("--fit-steps", type=int, default=300, help="latent-fit Adam steps for --evaluate")
     ap.add_argument("--finetune-translation", action="store_true",
                     help="the second phase: fine-tune the translation network of --weights on detector-like input")
