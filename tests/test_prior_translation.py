@@ -128,6 +128,7 @@ def test_metrics_of_a_perfect_network_are_perfect(windows):
     m = translation_metrics(_Oracle(windows), windows)
     assert m["n_walking"] == 6  # every family here walks more than 0.5 m in 128 frames
     assert m["root_err_share"] < 1e-4 and m["height_mae_mm"] < 1e-3 and m["contact_f1"] == 1.0
+    assert abs(m["walk_ratio"] - 1.0) < 1e-4  # the oracle walks the true path
     # An untrained network is far off: the metric can fail.
     bad = translation_metrics(_small(), windows)
     assert bad["root_err_share"] > 0.3 and bad["height_mae_mm"] > 5.0

@@ -135,6 +135,8 @@ def train(args: argparse.Namespace) -> int:
 def finetune(args: argparse.Namespace) -> int:
     import torch
 
+    from hcm.io.atomic import file_sha256
+
     from .api import SHIPPED, MotionPrior
     from .finetune import FinetuneConfig, finetune_translation, write_finetuned
     from .train import TrainConfig, training_windows
@@ -149,8 +151,6 @@ def finetune(args: argparse.Namespace) -> int:
     config = FinetuneConfig(seed=args.seed, **({} if args.steps is None else {"steps": args.steps}))
     prior = MotionPrior.load(base)
     torch.set_num_threads(args.threads)
-    from hcm.io.atomic import file_sha256
-
     windows = training_windows(TrainConfig.from_dict(prior.config))  # the base's own training data
 
     def stop(signum, frame):

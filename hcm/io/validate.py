@@ -67,28 +67,30 @@ def _file_above(path: Path) -> Path | None:
     return None
 
 
+def _check_out(path: str | Path, kind: str, what: str, flag: str) -> Path:
+    """``path`` unless the other kind of thing (a file for a folder, a folder for a file) stands there, or
+    a file stands above it, where a command's output ``kind`` ("folder" or "file") for ``what`` is to go."""
+    path = Path(path)
+    wrong = path.exists() and not path.is_dir() if kind == "folder" else path.is_dir()
+    if wrong:
+        other = "an existing file" if kind == "folder" else "an existing folder"
+        raise FormatError(path, None, f"a {kind} for {what} ({flag})", other)
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise FormatError(path, None, f"a {kind} for {what} ({flag})", f"a path under the file {blocker}")
+    return path
+
+
 def check_out_folder(path: str | Path, what: str, *, flag: str = "--out") -> Path:
     """``path`` as a :class:`~pathlib.Path` unless a file stands there where a command's ``--out`` folder
     for ``what`` (the dataset, the observations, the predictions) is to go, or above it."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise FormatError(path, None, f"a folder for {what} ({flag})", "an existing file")
-    blocker = _file_above(path)
-    if blocker is not None:
-        raise FormatError(path, None, f"a folder for {what} ({flag})", f"a path under the file {blocker}")
-    return path
+    return _check_out(path, "folder", what, flag)
 
 
 def check_out_file(path: str | Path, what: str, *, flag: str = "--out") -> Path:
     """``path`` as a :class:`~pathlib.Path` unless a folder stands where a command's output file for
     ``what`` (the results, a report, a motion) is to go, or a file stands above it: told before any work."""
-    path = Path(path)
-    if path.is_dir():
-        raise FormatError(path, None, f"a file for {what} ({flag})", "an existing folder")
-    blocker = _file_above(path)
-    if blocker is not None:
-        raise FormatError(path, None, f"a file for {what} ({flag})", f"a path under the file {blocker}")
-    return path
+    return _check_out(path, "file", what, flag)
 
 
 def missing_folder(path: str | Path) -> str:
