@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from hcm.errors import FormatError, HCMInputError
+from hcm.errors import FormatError, HCMInputError, seed_problem
 from hcm.io.atomic import write_json
 from hcm.io.observations import SequenceObservations, read_observations, read_observations_record
 from hcm.io.predictions import SequencePrediction, write_prediction
@@ -326,8 +326,8 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
         raise HCMInputError(f"--workers: expected at least 1, got {workers}")
     if device not in ("cpu", "cuda"):
         raise HCMInputError(f"--device: expected cpu or cuda, got {device!r}")
-    if not 0 <= seed < 2**64:  # torch.manual_seed's range; numpy's generators take no negative seed either
-        raise HCMInputError(f"--seed: expected an integer in [0, 2**64), got {seed}")
+    if (bad := seed_problem(seed)) is not None:
+        raise HCMInputError(bad)
     if device == "cuda":
         import torch
 

@@ -29,7 +29,7 @@ from evaluation.metrics import (
     camera_metrics,
     human_metrics,
 )
-from hcm.errors import FormatError, HCMInputError
+from hcm.errors import FormatError, HCMInputError, seed_problem
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.predictions import SequencePrediction, read_prediction
 from hcm.io.validate import missing_file, missing_folder
@@ -345,8 +345,8 @@ def evaluate(
         raise EvaluationInputError([f"--bootstrap: expected at least 1 resample, got {n_bootstrap}"])
     if not 0.0 < min_iou <= 1.0:  # NaN fails too: no track could ever match
         raise EvaluationInputError([f"--min-iou: expected a box IoU in (0, 1], got {min_iou}"])
-    if seed < 0:  # numpy's generators take no negative seed
-        raise EvaluationInputError([f"--seed: expected an integer >= 0, got {seed}"])
+    if (bad := seed_problem(seed)) is not None:
+        raise EvaluationInputError([bad])
     pred_dir = Path(pred_dir)
     try:
         dataset = Dataset(gt_root)

@@ -37,3 +37,11 @@ class FormatError(HCMInputError):
         # Exception pickles as ``cls(*self.args)``, i.e. with the message alone, which this __init__
         # refuses: an error raised in a worker process would come back as a TypeError instead.
         return (type(self), (self.file, self.key, self.expected, self.got))
+
+
+def seed_problem(seed: object, flag: str = "--seed") -> str | None:
+    """The one-line complaint about a bad seed, or None. One range for every command: numpy's generators
+    take no negative seed, and ``torch.manual_seed`` none from 2**64 on."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+        return f"{flag}: expected an integer in [0, 2**64), got {seed!r}"
+    return None

@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 
 from hcm.conventions import HCM24_PARENTS
+from hcm.torch_index import take
 
 _SMALL_ANGLE = 1e-4
 
@@ -148,7 +149,7 @@ def _pick(x: torch.Tensor, sel) -> torch.Tensor:
         return x
     if kind == "slice":
         return x[arg[0]:arg[1]]
-    return x[arg]
+    return take(x, arg)
 
 
 def _level_plan(parents: tuple[int, ...], device: torch.device):
@@ -205,14 +206,14 @@ def _fk_frames_last(rest, R0, L, tr, parents):
     Rs, Js = [R_prev], [J_prev]
     for joints, sel, par, lsel in plan:
         Rp = _pick(R_prev, sel)
-        bones = rest[joints] - rest[par]  # (k, 3, N|1)
+        bones = take(rest, joints) - take(rest, par)  # (k, 3, N|1)
         J_prev = _pick(J_prev, sel) + (Rp * bones[:, None, :, :]).sum(2)
         R_prev = _mm_fl(Rp, _pick(L, lsel))
         Rs.append(R_prev.expand((len(joints),) + R_prev.shape[1:]))
         Js.append(J_prev.expand((len(joints),) + J_prev.shape[1:]))
     joints_t, R_t = torch.cat(Js, 0), torch.cat(Rs, 0)
     if inverse is not None:
-        joints_t, R_t = joints_t[inverse], R_t[inverse]
+        joints_t, R_t = take(joints_t, inverse), take(R_t, inverse)
     return joints_t, R_t
 
 

@@ -163,7 +163,7 @@ def test_a_broken_dataset_index_is_blamed_on_the_dataset(noisy_predictions, tiny
     (["--min-iou", "0"], "--min-iou: expected a box IoU in (0, 1], got 0.0"),
     (["--out", "{folder}"], "{folder}: expected a file for the results JSON (--out), got an existing folder"),
     # Reliability table: these two were tracebacks (numpy's negative seed, NotADirectoryError after scoring).
-    (["--seed", "-1"], "--seed: expected an integer >= 0, got -1"),
+    (["--seed", "-1"], "--seed: expected an integer in [0, 2**64), got -1"),
     (["--out", "{folder}/taken/results.json"], "{folder}/taken/results.json: expected a file for the results JSON "
                                                "(--out), got a path under the file {folder}/taken"),
 ])

@@ -114,7 +114,7 @@ def test_an_out_path_that_takes_no_file_or_a_negative_seed_exits_2_before_any_wo
     cases = {
         ("sample", "walk_straight", "--seed", "0", "--out", str(tmp_path / "m.npz")): "got an existing folder",
         ("sample", "walk_straight", "--seed", "0", "--out", str(tmp_path / "taken" / "m.npz")): "got a path under the file",
-        ("sample", "walk_straight", "--seed", "-1", "--out", str(tmp_path / "s.npz")): "--seed: expected an integer >= 0",
+        ("sample", "walk_straight", "--seed", "-1", "--out", str(tmp_path / "s.npz")): "--seed: expected an integer in [0, 2**64), got -1",
         ("convert", str(good), "--out", str(tmp_path / "m.npz")): "got an existing folder",
         ("preview", str(good), "--out", str(tmp_path / "p.png")): "expected a file for the .png or .gif preview (--out)",
     }

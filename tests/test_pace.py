@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from baselines.pace import losses
-from baselines.pace.config import PaceConfig, Stage, merged, paper_stages
+from baselines.pace.config import TERMS, VARIABLE_GROUPS, PaceConfig, Stage, merged, paper_stages
 from baselines.prior.windows import cut, layout, overlap_pairs, stitch, window_starts
 from hcm.errors import HCMInputError
 
@@ -169,17 +169,22 @@ def _model(obs, cfg=None):
     return PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
 
 
-def test_the_camera_in_stages_2_3_config_is_the_paper_plan_with_the_camera_freed_early():
-    """benchmarks/pace_camera_in_stages_2_3.json (docs/pace.md): the paper's stages but for the per-frame
-    camera, E_PCL and the camera smoothness in stages 2 and 3."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_camera_in_stages_2_3.json"
-    cfg, paper = PaceConfig.from_file(path), PaceConfig()
+def test_the_default_plan_is_the_papers_with_the_camera_freed_in_stages_2_and_3():
+    """The default stage plan (docs/pace.md, "Stages"): the paper's stages but for the per-frame camera,
+    E_PCL and the camera smoothness in stages 2 and 3; benchmarks/pace_paper_stages.json is the paper's
+    plan, the ablation, and differs from the default in nothing else."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_paper_stages.json"
+    paper, cfg = PaceConfig.from_file(path), PaceConfig()
+    assert paper.stages == paper_stages()
     assert cfg.stages[0] == paper.stages[0] and cfg.stages[3] == paper.stages[3]
     for stage, base in zip(cfg.stages[1:3], paper.stages[1:3]):
         assert (stage.name, stage.steps, stage.lr) == (base.name, base.steps, base.lr)
         assert set(stage.variables) == set(base.variables) | {"camera"}
         assert set(stage.terms) == set(base.terms) | {"pcl", "cam_smooth"}
     assert replace(cfg, stages=paper.stages) == paper  # nothing else differs
+    # In the paper's plan stage 4 alone moves the per-frame camera; in the default stages 2-4 do.
+    assert [("camera" in s.variables) for s in paper.stages] == [False, False, False, True]
+    assert [("camera" in s.variables) for s in cfg.stages] == [False, True, True, True]
 
 
 def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
@@ -205,6 +210,28 @@ def test_gradients_are_finite_and_reach_only_the_stage_variables(tiny_obs):
         for name, p in model.vars.named_parameters():
             moved = not torch.equal(p.detach(), before[name])
             assert moved == (name in names), (stage.name, name, moved)
+
+
+def test_the_energy_graph_has_no_racy_gather(tiny_obs):
+    """PACE's determinism on the CPU rests on every gather being an ``index_select`` (hcm/torch_index.py):
+    advanced indexing's backward (``IndexBackward0``: an accumulating index_put) adds from several threads
+    in a racy order. Walked over the graph of every term with every variable freed, none is left."""
+    obs = _read(tiny_obs)
+    model = _model(obs)
+    every = Stage("all", variables=VARIABLE_GROUPS, terms=TERMS, steps=1, lr=0.01)
+    model.vars.free(every)
+    total, vals, _ = model.energy(every.terms)
+    assert set(vals) == set(TERMS)
+    seen, todo, names = set(), [total.grad_fn], set()
+    while todo:
+        fn = todo.pop()
+        if fn is None or fn in seen:
+            continue
+        seen.add(fn)
+        names.add(type(fn).__name__)
+        todo.extend(f for f, _ in fn.next_functions)
+    assert "IndexSelectBackward0" in names      # the gathers are there, as index_select
+    assert not {n for n in names if n.startswith(("IndexBackward", "IndexPutBackward", "MaskedSelectBackward"))}
 
 
 def test_camera_transform_report_and_the_pcl_depth_floor_follow_the_map(tiny_obs):

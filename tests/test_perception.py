@@ -259,7 +259,7 @@ def test_cli_bad_sequences_or_seed_leave_earlier_observations_as_they_were(fixtu
     assert perceive_main([str(fixture_data), "--out", str(obs), "--seed", "-1"]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [
         f"hcm-perceive: {fixture_data / 'index.json'}: key 'sequences': expected a sequence named 'seq_00009', got none",
-        "hcm-perceive: --seed: expected an integer >= 0, got -1"]
+        "hcm-perceive: --seed: expected an integer in [0, 2**64), got -1"]
     assert {p.name: p.read_bytes() for p in obs.rglob("*") if p.is_file()} == before
 
 

@@ -12,7 +12,6 @@ from the state of the stage before it, so the shared stages run once.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -63,28 +62,15 @@ def _prior(weights: str | None, device: str):
     return _PRIORS[key]
 
 
-@contextlib.contextmanager
-def _deterministic():
-    """Deterministic kernels while PACE runs: the backward of a gather (a cut into windows, a pick of the
-    observed frames) is an accumulating scatter, which on the CPU adds in a thread-dependent order unless
-    asked not to; with it the same inputs give the same bytes."""
-    import torch.utils.deterministic as det
-
-    before, fill = torch.are_deterministic_algorithms_enabled(), det.fill_uninitialized_memory
-    torch.use_deterministic_algorithms(True)
-    det.fill_uninitialized_memory = False  # the NaN fill of every new tensor costs more than the work
-    try:
-        yield
-    finally:
-        torch.use_deterministic_algorithms(before)
-        det.fill_uninitialized_memory = fill
-
-
 def run_pace(obs: SequenceObservations, options: PaceOptions | None = None, *, device: str = "cpu",
              progress: Progress | None = None) -> PaceResult:
-    """PACE on one sequence's observations (nothing else is read)."""
-    with _deterministic():
-        return _run_pace(obs, options or PaceOptions(), device=device, progress=progress)
+    """PACE on one sequence's observations (nothing else is read).
+
+    On the CPU the same inputs give the same bytes at a fixed thread count without
+    ``torch.use_deterministic_algorithms``: every gather on the optimised path is an ``index_select``
+    (:mod:`hcm.torch_index`), whose backward adds in index order. On a GPU the scatters add atomically, so
+    runs agree to rounding only."""
+    return _run_pace(obs, options or PaceOptions(), device=device, progress=progress)
 
 
 def _run_pace(obs: SequenceObservations, options: PaceOptions, *, device: str, progress: Progress | None) -> PaceResult:

@@ -31,6 +31,7 @@ from baselines.prior.api import MotionPrior
 from baselines.prior.data import CONTACT_JOINTS, rot_z
 from baselines.prior.windows import cut, stitch
 from hcm.torch_geometry import axis_angle_to_matrix, forward_kinematics
+from hcm.torch_index import take, take_pairs
 
 #: The parameter names of each variable group.
 GROUP_PARAMS: dict[str, tuple[str, ...]] = {
@@ -87,7 +88,7 @@ class PaceModel(nn.Module):
         p = problem
         self._rest_prior = prior.rest_joints.to(device=p.K.device, dtype=p.K.dtype)
         self._leg_prior = leg_length(self._rest_prior)
-        self._contact = list(CONTACT_JOINTS)
+        self._contact = torch.as_tensor(CONTACT_JOINTS, device=p.K.device)
         self._cam_frames = torch.ones(max(p.n_frames - 2, 0), dtype=torch.bool, device=p.K.device)
 
     def reset_cache(self) -> None:
@@ -143,13 +144,13 @@ class PaceModel(nn.Module):
         beta = v.beta
         rest = self.body.rest_joints_torch(beta.to(self.body.dtype), validate=False).to(p.K.dtype)  # (K, 24, 3)
         ratio = leg_length(rest) / self._leg_prior                          # (K,)
-        r_flat = ratio[p.flat_track]
+        r_flat = take(ratio, p.flat_track)
         step = vel[:, :2] * r_flat[:, None]
         excl = torch.cumsum(step, 0) - step                                  # exclusive, over all spans
-        xy = excl - excl[lay.offsets][p.flat_track] + v.start[p.flat_track]
+        xy = excl - take(excl, lay.offsets[p.flat_track]) + take(v.start, p.flat_track)
         z = r_flat * (self._rest_prior[0, 2] + height)
         pelvis = torch.cat([xy, z[:, None]], -1)                             # (F, 3)
-        rest_w = rest[lay.track]                                 # (N, 24, 3)
+        rest_w = take(rest, lay.track)                                 # (N, 24, 3)
         transl = cut(pelvis, lay) - rest_w[:, None, 0]                       # (N, W, 3)
         joints_w, _ = forward_kinematics(rest_w[:, None], root, local, transl)  # (N, W, 24, 3)
         joints = stitch(joints_w, lay)                                        # (F, 24, 3)
@@ -165,7 +166,7 @@ class PaceModel(nn.Module):
         vals: dict[str, Tensor] = {}
         if "2d" in terms:
             f = p.obs_frame
-            uv, _ = losses.project(m["joints"][p.obs_flat], R_wc[f], t_wc[f], p.K[f])
+            uv, _ = losses.project(take(m["joints"], p.obs_flat), take(R_wc, f), take(t_wc, f), p.K[f])
             vals["2d"] = losses.reprojection(uv, p.keypoints, p.confidence, cfg.sigma_px)
         if "beta" in terms:
             vals["beta"] = losses.shape_prior(m["beta"], p.beta0)
@@ -178,9 +179,9 @@ class PaceModel(nn.Module):
                            + losses.vae_prior(v.z_local, p.mu_local, p.sigma_local))
         if "consist" in terms:
             wa, fa, wb, fb = p.pairs
-            vals["consist"] = losses.consistency(m["joints_w"][wa, fa], m["joints_w"][wb, fb])
+            vals["consist"] = losses.consistency(take_pairs(m["joints_w"], wa, fa), take_pairs(m["joints_w"], wb, fb))
         if "contact" in terms or "height" in terms:
-            cj = m["joints_w"][:, :, self._contact]
+            cj = take(m["joints_w"], self._contact, 2)
             valid = p.lay.valid
             if "contact" in terms:
                 vals["contact"] = losses.contact_velocity(cj, m["contacts"], valid)
@@ -189,8 +190,8 @@ class PaceModel(nn.Module):
         if "pcl" in terms:
             if len(p.pcl_frame):
                 f = p.pcl_frame
-                X = self.points_world()[p.pcl_point][:, None]                       # (Q, 1, 3)
-                uv, zc = losses.project(X, R_wc[f], t_wc[f], p.K[f])
+                X = take(self.points_world(), p.pcl_point)[:, None]                       # (Q, 1, 3)
+                uv, zc = losses.project(X, take(R_wc, f), take(t_wc, f), p.K[f])
                 w = (zc[:, 0] > self.pcl_depth_floor()).to(uv.dtype)[:, None]
                 vals["pcl"] = losses.reprojection(uv, p.pcl_uv[:, None], w, cfg.sigma_px)
             else:

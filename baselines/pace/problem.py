@@ -120,7 +120,7 @@ def _align_to_up(u: np.ndarray) -> np.ndarray:
 def leg_length(rest_joints: Tensor) -> Tensor:
     """Rest pelvis height over the mean ankle ``(...)`` of skeletons ``(..., 24, 3)``: the scale the
     translation network's steps and heights are moved to a body of another size by."""
-    return rest_joints[..., 0, 2] - rest_joints[..., list(_ANKLES), 2].mean(-1)
+    return rest_joints[..., 0, 2] - (rest_joints[..., _ANKLES[0], 2] + rest_joints[..., _ANKLES[1], 2]) / 2
 
 
 def check_observations(obs: SequenceObservations, *, min_confidence: float) -> None:

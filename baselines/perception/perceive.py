@@ -20,7 +20,7 @@ from baselines.perception.noise import NoisePreset, get_preset
 from baselines.perception.slam_colmap import ColmapFailed, ColmapOptions, run_colmap
 from baselines.perception.slam_sim import ground_plane, people_cover, scene_distance, simulate_slam
 from baselines.perception.tracks import assign_tracks
-from hcm.errors import HCMInputError
+from hcm.errors import HCMInputError, seed_problem
 from hcm.io.dataset import Dataset, SequenceGT
 from hcm.io.frames import RGB_DIR, frame_path
 from hcm.io.observations import (
@@ -150,8 +150,8 @@ def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | Noise
     if slam not in SLAM_MODES:
         raise HCMInputError(f"--slam: expected one of {SLAM_MODES}, got {slam!r}")
     preset = get_preset(noise)
-    if seed < 0:  # numpy's generators take no negative seed
-        raise HCMInputError(f"--seed: expected an integer >= 0, got {seed}")
+    if (bad := seed_problem(seed)) is not None:
+        raise HCMInputError(bad)
     ds = Dataset(dataset)
     names = ds.sequence_names if sequences is None else ds.known(list(sequences))  # refused before a write
     out = check_out_folder(out, "the observations")

@@ -36,6 +36,7 @@ from baselines.prior.data import (
 )
 from hcm.conventions import NUM_BODY_JOINTS, NUM_JOINTS
 from hcm.torch_geometry import forward_kinematics, matrix_to_rot6d, rotation_vee
+from hcm.torch_index import take
 
 #: Features per frame: root tilt (6D, heading removed), local rotations (23 x 6D), root angular
 #: velocity (3), local angular velocities (23 x 3), root-relative joints 1..23 (23 x 3) and their
@@ -123,9 +124,9 @@ def local_motion_features(root_orient: Tensor, local_rot: Tensor, rest_joints: T
     # A planted foot stands still, so the pelvis moves at minus its pelvis-relative velocity: that
     # velocity of the lowest foot joint (a soft minimum over height) is a feature the convolutions
     # could only build from a product of contact and velocity otherwise.
-    feet = [j - 1 for j in _FOOT_JOINTS]
-    weight = torch.softmax(-rel[:, :, feet, 2] / _PLANT_SOFTNESS, dim=-1)
-    plant = -(weight[..., None] * rel_vel[:, :, feet]).sum(-2)
+    feet = torch.as_tensor([j - 1 for j in _FOOT_JOINTS], device=rel.device)
+    weight = torch.softmax(-take(rel, feet, 2)[..., 2] / _PLANT_SOFTNESS, dim=-1)
+    plant = -(weight[..., None] * take(rel_vel, feet, 2)).sum(-2)
     feats = [matrix_to_rot6d(tilt), matrix_to_rot6d(local_rot).reshape(N, W, -1),
              w_root * _ANG_VEL_SCALE, w_local.reshape(N, W, -1) * _ANG_VEL_SCALE,
              rel.reshape(N, W, -1), rel_vel.reshape(N, W, -1) * (fps * _LIN_VEL_SCALE),

@@ -25,6 +25,7 @@ import torch
 from torch import Tensor
 
 from baselines.prior.data import WINDOW
+from hcm.torch_index import take
 
 #: Frames shared by consecutive windows (PACE §3.3: 16).
 OVERLAP: int = 16
@@ -126,7 +127,7 @@ def cut(x: Tensor, lay: WindowLayout) -> Tensor:
     last frame)."""
     if x.shape[0] != lay.n_frames:
         raise ValueError(f"cut: expected {lay.n_frames} frames on axis 0, got {tuple(x.shape)}")
-    return x[lay.index]
+    return take(x, lay.index.to(x.device))
 
 
 def stitch(xw: Tensor, lay: WindowLayout) -> Tensor:

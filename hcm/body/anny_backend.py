@@ -33,6 +33,7 @@ from hcm.body import mapping
 from hcm.body.base import PART_NAMES, BodyModel
 from hcm.body.phenotype import NUM_PHENOTYPES, check_phenotype
 from hcm.conventions import COCO17_KEYPOINT_NAMES, HCM24_JOINT_NAMES, NUM_COCO_KEYPOINTS, NUM_JOINTS
+from hcm.torch_index import take
 
 _DTYPE = torch.float64  # of the model as built; .to() may change it
 
@@ -348,7 +349,7 @@ class AnnyBody(BodyModel):
         # q_c - q_p = A_p (h_c - h_p), A_p = U_p R_p^T (A_root = I): Anny's forward_kinematic.
         A = self._U[None] @ R.transpose(-1, -2)
         A = torch.cat([self._eye3.expand_as(A[:, :1]), A[:, 1:]], dim=1)
-        offsets = (A[:, parent] @ (heads - heads[:, parent])[..., None])[..., 0]
+        offsets = (take(A, parent, 1) @ (heads - take(heads, parent, 1))[..., None])[..., 0]
         q = [torch.zeros_like(heads[:, 0])]
         for c in range(1, len(self.bone_labels)):
             q.append(q[self.bone_parents[c]] + offsets[:, c])
@@ -385,7 +386,7 @@ class AnnyBody(BodyModel):
         phen = self._shape_tensor(phenotype, validate)
         batch = phen.shape[:-1]
         _, _, t = self.tpose(phen.reshape(-1, NUM_PHENOTYPES))
-        return t[:, self._joints_t].reshape(batch + (NUM_JOINTS, 3))
+        return take(t, self._joints_t, 1).reshape(batch + (NUM_JOINTS, 3))
 
     # ---- exact COCO-17 fast path --------------------------------------------------------------
     def keypoint_basis(self, phenotype: torch.Tensor, *, validate: bool = True) -> dict[str, torch.Tensor]:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hcm.cli import ArgumentParser
-from hcm.errors import HCMInputError
+from hcm.errors import HCMInputError, seed_problem
 from hcm.io.validate import check_out_file
 from hcm.motion import procedural
 from hcm.motion.core import SPLITS, TEST_FRACTION, Motion, load_motion, save_motion
@@ -88,8 +88,8 @@ def _cmd_convert(args: argparse.Namespace) -> int:
 def _cmd_sample(args: argparse.Namespace) -> int:
     if args.family not in procedural.FAMILIES:
         raise HCMInputError(f"unknown motion family {args.family!r}; known: {', '.join(procedural.FAMILIES)}")
-    if args.seed < 0:  # numpy's generators take no negative seed
-        raise HCMInputError(f"--seed: expected an integer >= 0, got {args.seed}")
+    if (bad := seed_problem(args.seed)) is not None:
+        raise HCMInputError(bad)
     out = _motion_out(args.out)
     motion = procedural.sample(args.family, np.random.default_rng(args.seed))
     _write(motion, out)
