@@ -39,7 +39,7 @@ def _fmt(v) -> str:
 
 def accuracy(args: argparse.Namespace) -> None:
     from baselines.pace.method import PaceOptions
-    from baselines.pace.config import PaceConfig
+    from baselines.pace.config import PaceConfig, merged
     from baselines.perception.perceive import perceive_dataset
     from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
@@ -73,9 +73,10 @@ def accuracy(args: argparse.Namespace) -> None:
     print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
     folders = {"direct": work / "direct", "stage4": work / "pace"}
     folders.update({r: work / "pace" / r for r in ROWS if r not in folders})
-    rows = {}
+    rows, results = {}, {}
     for r, folder in folders.items():
-        rows[r] = evaluate(folder, args.dataset, n_bootstrap=200, seed=args.seed, strict=False).overall
+        results[r] = evaluate(folder, args.dataset, n_bootstrap=200, seed=args.seed, strict=False)
+        rows[r] = results[r].overall
     frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in names)
     print(f"\ndataset {args.dataset}: {len(names)} of {len(ds.sequence_names)} sequences, {frames} frames; "
           f"noise {args.noise}, seed {args.seed}, {args.steps} steps a stage\n")
@@ -107,7 +108,13 @@ def accuracy(args: argparse.Namespace) -> None:
         ok = change <= TARGETS[c] + (1e-9 if TARGETS[c] == 0 else 0)
         goal = "not worse" if TARGETS[c] == 0 else f"≤ {TARGETS[c]:+.0%}"
         print(f"| {c} | {d:.1f} | {p:.1f} | {change:+.1%} | {goal} | {paper:+.1%} | {'met' if ok else 'MISSED'} |")
+    per_sequence(results["direct"], results["stage4"])
     s = {r: rows[r] for r in ROWS}
+    # Under a plan whose stage 3 already frees and weighs everything stage 4 does (the default plan),
+    # "stages 3-4 at once" is stage 3 itself: its check compares stage 3 with stage 4 and tests nothing.
+    st = opts.config.stages
+    m34 = merged(st[2:], "stages_3-4")
+    same34 = set(m34.variables) == set(st[2].variables) and set(m34.terms) == set(st[2].terms)
     checks = [
         ("W-MPJPE falls from stage 1 to stage 4",
          all((s[a]["W-MPJPE"] or 0) >= (s[b]["W-MPJPE"] or 0) for a, b in
@@ -119,10 +126,31 @@ def accuracy(args: argparse.Namespace) -> None:
     ]
     print("\nstage order (the paper's):\n")
     for text, ok in checks:
+        if text.startswith("stages 3-4") and same34:
+            print(f"- {text}: not a test under this plan (stages 3-4 at once free and weigh what stage 3 does)")
+            continue
         print(f"- {text}: {'yes' if ok else 'NO'}")
     if args.figures:  # the sequence whose camera moves most: the stages show there
         figures(args, max(names, key=lambda n: float(np.linalg.norm(np.diff(
             ds.sequence(n, person_keys=("frames",)).camera.centers, axis=0), axis=1).sum())))
+
+
+def per_sequence(direct, pace) -> None:
+    """Every sequence's W-MPJPE, ATE and ATE-S for direct and PACE (stage 4): a pooled change can hide one
+    sequence made worse."""
+    from evaluation.evaluate import pooled_means
+
+    cols = ("W-MPJPE", "ATE", "ATE-S")
+    by_name = {r.name: r for r in pace.sequences}
+    print("\nper sequence, direct → PACE (stage 4):\n")
+    print("| sequence | camera | " + " | ".join(cols) + " |")
+    print("|---|---|" + "---|" * len(cols))
+    for d in direct.sequences:
+        if d.name not in by_name:
+            continue
+        a, b = pooled_means([d]), pooled_means([by_name[d.name]])
+        cells = [f"{_fmt(a.get(c))} → {_fmt(b.get(c))}" for c in cols]
+        print(f"| {d.name} | {d.meta.get('camera', {}).get('heuristic', '?')} | " + " | ".join(cells) + " |")
 
 
 def figures(args: argparse.Namespace, name: str) -> None:
