@@ -249,8 +249,11 @@ def dropped_short(motions: Sequence[Motion], *, window: int = WINDOW) -> int:
     return sum(1 for m in motions if at_fps(m).n_frames < window)
 
 
-def builtin_motions(n_clips: int, *, seed: int, n_frames: int = 300, split: str = "train") -> list[Motion]:
-    """``n_clips`` procedural clips of ``split`` only, the 12 families in turn (clip k is family k mod 12).
+def builtin_motions(n_clips: int, *, seed: int, n_frames: int = 300, split: str = "train",
+                    rest_joints: np.ndarray | None = None) -> list[Motion]:
+    """``n_clips`` procedural clips of ``split`` only, the 12 families in turn (clip k is family k mod 12),
+    planned on ``rest_joints (24, 3)`` (default: Anny's mid body): the same parameters on another body give
+    that body's steps (the gait scales with its stature).
 
     Clip k's parameters come from ``np.random.default_rng([seed, k, a])`` for attempts a = 0, 1, …,
     kept at the first attempt whose clip falls in ``split`` (20 % of parameter sets are ``test``).
@@ -274,7 +277,8 @@ def builtin_motions(n_clips: int, *, seed: int, n_frames: int = 300, split: str 
         for k in range(int(n_clips)):
             family = FAMILIES[k % len(FAMILIES)]
             for a in range(10_000):
-                m = sample(family, np.random.default_rng([int(seed), k, a]), n_frames=int(n_frames), fps=FPS)
+                m = sample(family, np.random.default_rng([int(seed), k, a]), n_frames=int(n_frames), fps=FPS,
+                           rest_joints=rest_joints)
                 if m.split == split:
                     out.append(m)
                     break
