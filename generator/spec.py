@@ -35,7 +35,7 @@ from generator.looks import Look, sample_look
 from generator.placement import PlacementError, ProceduralMotions, place_motion, place_people
 from generator.scenes import SCENE_FAMILIES, Scene, sample_scene
 from hcm.body import BODY_MODELS, get_body_model
-from hcm.errors import FormatError, HCMInputError
+from hcm.errors import FormatError, HCMInputError, seed_problem
 from hcm.io.atomic import write_text
 from hcm.io.dataset import CameraTrack
 from hcm.io.validate import check_sequence_name, missing_file
@@ -117,8 +117,8 @@ class GeneratorConfig:
             flag = {"n_frames": "frames", "width": "resolution", "height": "resolution"}.get(key, key)
             return HCMInputError(f"--{flag.replace('_', '-')}: expected {expected}, got {getattr(self, key)!r}")
 
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise bad("seed", "an integer >= 0")
+        if (seed_msg := seed_problem(self.seed)) is not None:
+            raise HCMInputError(seed_msg)
         if not isinstance(self.n_frames, int) or self.n_frames < 8:
             raise bad("n_frames", "an integer >= 8")
         if not (isinstance(self.fps, (int, float)) and 1 <= self.fps <= 240):
