@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from pathlib import Path
 
 
@@ -39,9 +40,11 @@ class FormatError(HCMInputError):
         return (type(self), (self.file, self.key, self.expected, self.got))
 
 
-def seed_problem(seed: object, flag: str = "--seed") -> str | None:
+def seed_problem(seed: object, *, flag: str = "--seed") -> str | None:
     """The one-line complaint about a bad seed, or None. One range for every command: numpy's generators
-    take no negative seed, and ``torch.manual_seed`` none from 2**64 on."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+    take no negative seed, and ``torch.manual_seed`` none from 2**64 on. numpy integers are integers."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         return f"{flag}: expected an integer in [0, 2**64), got {seed!r}"
+    if not 0 <= int(seed) < 2**64:
+        return f"{flag}: expected an integer in [0, 2**64), got {int(seed)}"
     return None

@@ -396,3 +396,18 @@ def test_a_folder_where_a_file_was_expected_is_told_as_a_folder(tmp_path):
         (tmp_path / name).mkdir()
         with pytest.raises(FormatError, match=rf"{name}: expected .*, got a folder, not a file$"):
             read(tmp_path / name)
+
+
+def test_seed_problem_is_one_range_and_one_message_for_every_command():
+    import numpy as np
+
+    from hcm.errors import seed_problem
+
+    for ok in (0, 7, 2**64 - 1, np.int64(3), np.uint64(2**63)):
+        assert seed_problem(ok) is None
+    assert seed_problem(-1) == "--seed: expected an integer in [0, 2**64), got -1"
+    assert seed_problem(2**64) == f"--seed: expected an integer in [0, 2**64), got {2**64}"
+    assert seed_problem(np.int64(-2)) == "--seed: expected an integer in [0, 2**64), got -2"
+    assert seed_problem(1.5) == "--seed: expected an integer in [0, 2**64), got 1.5"
+    assert seed_problem(True) is not None and seed_problem("3") is not None
+    assert seed_problem(-1, flag="TrainConfig.seed").startswith("TrainConfig.seed: ")
