@@ -110,7 +110,7 @@ def accuracy(args: argparse.Namespace) -> None:
         print(f"| {c} | {d:.1f} | {p:.1f} | {change:+.1%} | {goal} | {paper:+.1%} | {'met' if ok else 'MISSED'} |")
     per_sequence(results["direct"], results["stage4"])
     s = {r: rows[r] for r in ROWS}
-    # Under a plan whose stage 3 already frees and weighs everything stage 4 does (the default plan),
+    # Under a plan whose stage 3 already frees and weighs everything stage 4 does (the camera-early plan),
     # "stages 3-4 at once" is stage 3 itself: its check compares stage 3 with stage 4 and tests nothing.
     st = opts.config.stages
     m34 = merged(st[2:], "stages_3-4")

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from baselines.pace import losses
-from baselines.pace.config import TERMS, VARIABLE_GROUPS, PaceConfig, Stage, merged, paper_stages
+from baselines.pace.config import TERMS, VARIABLE_GROUPS, PaceConfig, Stage, camera_early_stages, merged, paper_stages
 from baselines.prior.windows import cut, layout, overlap_pairs, stitch, window_starts
 from hcm.errors import HCMInputError
 
@@ -169,20 +169,20 @@ def _model(obs, cfg=None):
     return PaceModel(build_problem(obs, prior, body, cfg), prior, body, cfg)
 
 
-def test_the_default_plan_is_the_papers_with_the_camera_freed_in_stages_2_and_3():
-    """The default stage plan (docs/pace.md, "Stages"): the paper's stages but for the per-frame camera,
-    E_PCL and the camera smoothness in stages 2 and 3; benchmarks/pace_paper_stages.json is the paper's
-    plan, the ablation, and differs from the default in nothing else."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_paper_stages.json"
-    paper, cfg = PaceConfig.from_file(path), PaceConfig()
-    assert paper.stages == paper_stages()
+def test_the_camera_early_plan_is_the_papers_with_the_camera_freed_in_stages_2_and_3():
+    """The default is the paper's plan; benchmarks/pace_camera_in_stages_2_3.json (docs/pace.md, "The
+    camera-early plan") is ``camera_early_stages``: the paper's stages but for the per-frame camera, E_PCL
+    and the camera smoothness in stages 2 and 3, and differs from the default in nothing else."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_camera_in_stages_2_3.json"
+    cfg, paper = PaceConfig.from_file(path), PaceConfig()
+    assert paper.stages == paper_stages() and cfg.stages == camera_early_stages()
     assert cfg.stages[0] == paper.stages[0] and cfg.stages[3] == paper.stages[3]
     for stage, base in zip(cfg.stages[1:3], paper.stages[1:3]):
         assert (stage.name, stage.steps, stage.lr) == (base.name, base.steps, base.lr)
         assert set(stage.variables) == set(base.variables) | {"camera"}
         assert set(stage.terms) == set(base.terms) | {"pcl", "cam_smooth"}
     assert replace(cfg, stages=paper.stages) == paper  # nothing else differs
-    # In the paper's plan stage 4 alone moves the per-frame camera; in the default stages 2-4 do.
+    # In the paper's plan stage 4 alone moves the per-frame camera; in the camera-early plan stages 2-4 do.
     assert [("camera" in s.variables) for s in paper.stages] == [False, False, False, True]
     assert [("camera" in s.variables) for s in cfg.stages] == [False, True, True, True]
 

@@ -3,9 +3,9 @@
 The defaults are the paper's appendix table (PACE, 3DV 2024): Adam, 500 steps a stage, lr 0.01
 (stage 4: 0.001), λ_2D 0.001 (Geman-McClure, weighted by confidence), λ_β 1, λ_contact 100,
 λ_height 10, λ_VAE 0.1, λ_consist 1, λ_smooth 1, λ_pose 1, λ_PCL 1e-4. The numbers the paper leaves
-open are ours and say so in their comments (docs/pace.md lists them), σ = 100 px among them. One
-departure: the stage plan frees the per-frame camera in stages 2 and 3 too (:func:`default_stages`);
-the paper's plan is :func:`paper_stages` (``benchmarks/pace_paper_stages.json``).
+open are ours and say so in their comments (docs/pace.md lists them), σ = 100 px among them. The stage
+plan is the paper's (:func:`paper_stages`); :func:`camera_early_stages` is an alternative, shipped as
+``benchmarks/pace_camera_in_stages_2_3.json`` for ``--config`` (docs/pace.md, "The camera-early plan").
 
 A config is written into every prediction's record and read back from ``--config FILE.json`` (any
 subset of the keys; unknown keys are refused).
@@ -66,13 +66,11 @@ def paper_stages(steps: int = 500) -> tuple[Stage, ...]:
     )
 
 
-def default_stages(steps: int = 500) -> tuple[Stage, ...]:
-    """PACE's default plan: the paper's four stages with the per-frame camera, E_PCL and the camera
-    smoothness freed in stages 2 and 3 as well (ours). In the paper's plan the people of stages 1-3 are
-    fitted to a camera whose per-frame errors nobody may correct, so the SLAM's drift is absorbed by the
-    people, and stage 4's small learning rate cannot undo it; on the first four sequences of the default
-    benchmark this plan meets the paper's eight targets against direct, where the paper's misses ATE and
-    ATE-S (docs/pace.md). ``paper_stages`` is the paper's, for the ablation."""
+def camera_early_stages(steps: int = 500) -> tuple[Stage, ...]:
+    """An alternative plan (ours): the paper's four stages with the per-frame camera, E_PCL and the camera
+    smoothness freed in stages 2 and 3 as well, so the people of those stages are not fitted to a camera
+    whose per-frame errors nobody may correct. Not the default: on the benchmark it helps some sequences
+    and breaks others (docs/pace.md, "The camera-early plan")."""
     paper = paper_stages(steps)
     early = tuple(replace(s, variables=s.variables + ("camera",), terms=s.terms + ("pcl", "cam_smooth"))
                   for s in paper[1:3])
@@ -117,7 +115,7 @@ class PaceConfig:
     # depth (ours): relative, so a stage that shrinks s cannot push the map under the floor (docs/pace.md).
     pcl_min_depth: float = 0.05
     # Stage plan.
-    stages: tuple[Stage, ...] = field(default_factory=default_stages)
+    stages: tuple[Stage, ...] = field(default_factory=paper_stages)
 
     def __post_init__(self) -> None:
         for f in fields(self):
