@@ -381,9 +381,28 @@ def test_bad_observations_are_refused_with_one_line(tiny_obs):
         run_pace(replace(obs, slam=None), _small(1))
     with pytest.raises(HCMInputError, match="intrinsics"):
         run_pace(replace(obs, K=None), _small(1))
+    blind = lambda t: replace(t, keypoints_2d=t.keypoints_2d * np.array([1.0, 1.0, 0.0]))  # noqa: E731
+    with pytest.raises(HCMInputError, match="no track has a keypoint with confidence >= 0.05"):
+        run_pace(replace(obs, tracks=[blind(t) for t in obs.tracks]), _small(1))
+
+
+def test_a_track_without_a_confident_keypoint_is_left_out_not_the_sequence(tiny_obs):
+    """The default benchmark's perception gives a 9-pixel person a track whose keypoints all have
+    confidence under 0.05 (seq 15): that track is left out (recorded in the log), the others are fitted,
+    and they come out as they do without the blind track there at all."""
+    from baselines.pace.method import run_pace
+
+    obs = _read(tiny_obs)
+    assert len(obs.tracks) >= 2
     dead = replace(obs.tracks[0], keypoints_2d=obs.tracks[0].keypoints_2d * np.array([1.0, 1.0, 0.0]))
-    with pytest.raises(HCMInputError, match=f"track {dead.track_id} has no keypoint"):
-        run_pace(replace(obs, tracks=[dead] + obs.tracks[1:]), _small(1))
+    res = run_pace(replace(obs, tracks=[dead] + obs.tracks[1:]), _small(2))
+    assert res.log["init"]["tracks_left_out"] == [dead.track_id]
+    assert [t.track_id for t in res.prediction.tracks] == [t.track_id for t in obs.tracks[1:]]
+    alone = run_pace(replace(obs, tracks=obs.tracks[1:]), _small(2))
+    assert alone.log["init"]["tracks_left_out"] == []
+    for a, b in zip(res.prediction.tracks, alone.prediction.tracks):
+        assert np.array_equal(a.joints_world, b.joints_world)
+    assert np.array_equal(res.prediction.t_cw, alone.prediction.t_cw)
 
 
 def test_hcm_baseline_pace_reads_only_the_observations(tiny_obs, tmp_path):

@@ -25,7 +25,7 @@ Initialisation (the paper's §3.1, and the choices it leaves open, in docs/pace.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -123,6 +123,16 @@ def leg_length(rest_joints: Tensor) -> Tensor:
     return rest_joints[..., 0, 2] - (rest_joints[..., _ANKLES[0], 2] + rest_joints[..., _ANKLES[1], 2]) / 2
 
 
+def fittable_tracks(obs: SequenceObservations, *, min_confidence: float) -> tuple[list, list[int]]:
+    """The tracks PACE fits and the ids of those it leaves out: a track without one keypoint at
+    ``min_confidence`` (the detector never saw a joint of a person a few pixels tall) has no E_2D and
+    nothing to place it by, so it is left out of the optimisation and of the prediction (the evaluator
+    counts it as a missed person) instead of the whole sequence being refused."""
+    keep = [t for t in obs.tracks if (t.keypoints_2d[..., 2] >= min_confidence).any()]
+    kept = {t.track_id for t in keep}
+    return keep, [int(t.track_id) for t in obs.tracks if t.track_id not in kept]
+
+
 def check_observations(obs: SequenceObservations, *, min_confidence: float) -> None:
     """Refuse observations PACE cannot use, with one line naming the part."""
     where = f"{obs.name}"
@@ -135,9 +145,10 @@ def check_observations(obs: SequenceObservations, *, min_confidence: float) -> N
         raise HCMInputError(f"{where}: intrinsics.npz has {len(K)} frames but slam.npz has {len(obs.slam.R_wc)}")
     if not obs.tracks:
         raise HCMInputError(f"{where}: tracks.npz has no track; PACE has nobody to fit")
+    if not fittable_tracks(obs, min_confidence=min_confidence)[0]:
+        raise HCMInputError(f"{where}: no track has a keypoint with confidence >= {min_confidence}; "
+                            "PACE has nobody to fit")
     for t in obs.tracks:
-        if not (t.keypoints_2d[..., 2] >= min_confidence).any():
-            raise HCMInputError(f"{where}: track {t.track_id} has no keypoint with confidence >= {min_confidence}")
         if len(t.frames) > 1 and np.any(np.diff(t.frames) <= 0):
             raise HCMInputError(f"{where}: track {t.track_id}: frames are not strictly increasing")
 
@@ -227,6 +238,8 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
                   dtype: torch.dtype = torch.float32) -> PaceProblem:
     """The problem and its initialisation from one sequence's observations (see the module docstring)."""
     check_observations(obs, min_confidence=config.min_confidence)
+    fitted, left_out = fittable_tracks(obs, min_confidence=config.min_confidence)
+    obs = replace(obs, tracks=fitted)
     slam = obs.slam
     T = len(slam.R_wc)
     K_np = np.asarray(obs.K, dtype=np.float64)
@@ -338,7 +351,8 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
     sig = lambda lv: torch.clamp(torch.exp(0.5 * lv), min=config.vae_min_sigma)  # noqa: E731
     to = lambda x, dt=dtype: torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x).to(device=device, dtype=dt)  # noqa: E731
     long = torch.long
-    report = {"R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": lay.n_windows,
+    report = {"tracks_left_out": left_out,  # no keypoint at min_confidence (fittable_tracks)
+              "R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": lay.n_windows,
               "n_flat_frames": lay.n_frames, "leg_ratio": ratio.tolist(), "pcl_observations": int(len(po)),
               "pcl_observations_in_boxes": int((~keep).sum()),
               "pcl_median_depth_slam": pcl_depth, **fit_info}
