@@ -51,16 +51,6 @@ def body_of_stature(stature: float) -> np.ndarray:
     return p
 
 
-def root_figures(xy_pred: torch.Tensor, transl: torch.Tensor, min_walk: float) -> tuple[float, float, int]:
-    """Mean end error / distance walked and mean path / true path over windows walking ``min_walk`` m.
-    ``xy_pred (N, W, 2)``, ``transl (N, W, 3)``."""
-    walked = torch.linalg.norm(transl[:, 1:, :2] - transl[:, :-1, :2], dim=-1).sum(1)
-    keep = walked >= min_walk
-    err = torch.linalg.norm(xy_pred[:, -1] - transl[:, -1, :2], dim=-1)
-    path = torch.linalg.norm(xy_pred[:, 1:] - xy_pred[:, :-1], dim=-1).sum(1)
-    return float((err[keep] / walked[keep]).mean()), float((path[keep] / walked[keep]).mean()), int(keep.sum())
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--weights", default=None, help="prior weights (default: the shipped ones)")
@@ -72,7 +62,7 @@ def main() -> None:
     from baselines.pace.problem import leg_length
     from baselines.prior.api import MotionPrior
     from baselines.prior.data import builtin_motions, motion_windows
-    from baselines.prior.translation import MIN_WALK, translate
+    from baselines.prior.translation import MIN_WALK, root_drift, translate
     from hcm.body import MID_PHENOTYPE, get_body_model
     from hcm.motion.procedural import skeleton
 
@@ -98,8 +88,9 @@ def main() -> None:
         scaled = start[:, None, :2] + ratio * (torch.cumsum(steps, 1) - steps)
         cells = []
         for xy in (own["transl"][..., :2], scaled, base["transl"][..., :2]):
-            err, path, n = root_figures(xy, w.transl, MIN_WALK)
-            cells.append(f"{100 * err:.1f}%; {path:.3f}")
+            share, ratio = root_drift(xy, w.transl)
+            n = len(share)
+            cells.append(f"{100 * float(share.mean()):.1f}%; {float(ratio.mean()):.3f}")
         print(f"| {label} | {skeleton(rest).stature:.2f} | {float(leg_length(torch.as_tensor(rest))):.3f} | "
               f"{phen[4]:.3f} | {n} | " + " | ".join(cells) + " |")
 

@@ -21,14 +21,16 @@ def script():
     return module
 
 
-def test_root_figures_by_hand(script):
+def test_root_drift_by_hand():
+    from baselines.prior.translation import root_drift
+
     # Two windows of 3 frames: one walks 1 m along x (0.5 m a frame), one stands (left out at 0.5 m).
     transl = torch.zeros(2, 3, 3)
     transl[0, :, 0] = torch.tensor([0.0, 0.5, 1.0])
     pred = transl[..., :2].clone()
     pred[0, :, 0] = torch.tensor([0.0, 0.6, 1.2])                  # walks 1.2 m: 0.2 m off at the end
-    err, path, n = script.root_figures(pred, transl, 0.5)
-    assert n == 1 and err == pytest.approx(0.2) and path == pytest.approx(1.2)
+    share, ratio = root_drift(pred, transl, min_walk=0.5)
+    assert len(share) == 1 and float(share[0]) == pytest.approx(0.2) and float(ratio[0]) == pytest.approx(1.2)
 
 
 def test_a_body_of_the_asked_stature_and_its_own_steps(script):

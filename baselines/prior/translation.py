@@ -266,6 +266,17 @@ def translation_loss(net: TranslationNet, windows: WindowSet, *,
 
 
 @torch.no_grad()
+def root_drift(xy_pred: Tensor, transl: Tensor, *, min_walk: float = MIN_WALK) -> tuple[Tensor, Tensor]:
+    """Per window walking at least ``min_walk`` m: |predicted − true root xy at the last frame| / distance
+    walked, and the predicted path length / the true one. ``xy_pred (N, W, 2)``, ``transl (N, W, 3)`` →
+    two ``(n_walking,)`` tensors."""
+    walked = torch.linalg.norm(transl[:, 1:, :2] - transl[:, :-1, :2], dim=-1).sum(1)
+    keep = walked >= min_walk
+    end_err = torch.linalg.norm(xy_pred[:, -1] - transl[:, -1, :2], dim=-1)
+    path = torch.linalg.norm(xy_pred[:, 1:] - xy_pred[:, :-1], dim=-1).sum(1)
+    return end_err[keep] / walked[keep], path[keep] / walked[keep]
+
+
 def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int = 256) -> dict[str, float]:
     """Held-out figures of the network on ``windows``.
 
@@ -284,12 +295,9 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
         for i in range(0, len(windows), batch):
             w = windows.subset(slice(i, i + batch))
             out = translate(net, w.root_orient, w.local_rot, w.rest_joints, start=w.transl[:, 0])
-            end_err = torch.linalg.norm(out["transl"][:, -1, :2] - w.transl[:, -1, :2], dim=-1)
-            walked = torch.linalg.norm(w.transl[:, 1:, :2] - w.transl[:, :-1, :2], dim=-1).sum(1)
-            keep = walked >= MIN_WALK
-            shares.append(end_err[keep] / walked[keep])
-            path = torch.linalg.norm(out["transl"][:, 1:, :2] - out["transl"][:, :-1, :2], dim=-1).sum(1)
-            ratios.append(path[keep] / walked[keep])
+            share, ratio = root_drift(out["transl"][..., :2], w.transl)
+            shares.append(share)
+            ratios.append(ratio)
             pred = out["contacts"][..., list(FOOT_CONTACTS)] > 0.5
             gt = w.contacts[..., list(FOOT_CONTACTS)] > 0.5
             tp += float((pred & gt).sum())
