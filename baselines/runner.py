@@ -47,6 +47,8 @@ from hcm.signals import end_pool, sigterm_as_interrupt
 METHODS: dict[str, str] = {
     "direct": "baselines.direct:METHOD",
     "pace": "baselines.pace.method:METHOD",
+    "glamr": "baselines.glamr.method:METHOD",
+    "slahmr": "baselines.slahmr.method:METHOD",
 }
 
 #: Methods from outside the tree: ``NAME=module:ATTRIBUTE[,NAME=module:ATTRIBUTE…]`` (the module on

@@ -55,11 +55,14 @@ def _bytes(folder: Path) -> dict[str, bytes]:
     return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*.npz"))}
 
 
-def test_registry_is_lazy_and_names_direct_and_pace(monkeypatch):
+def test_registry_is_lazy_and_names_every_bundled_method(monkeypatch):
     assert runner.METHODS["direct"] == "baselines.direct:METHOD"
     assert runner.METHODS["pace"] == "baselines.pace.method:METHOD"
-    assert get_method("direct").name == "direct"
-    with pytest.raises(HCMInputError, match="unknown method 'nope'; registered: direct, pace"):
+    assert runner.METHODS["glamr"] == "baselines.glamr.method:METHOD"
+    assert runner.METHODS["slahmr"] == "baselines.slahmr.method:METHOD"
+    for name in runner.METHODS:
+        assert get_method(name).name == name
+    with pytest.raises(HCMInputError, match="unknown method 'nope'; registered: direct, glamr, pace, slahmr"):
         get_method("nope")
     monkeypatch.setenv(METHODS_ENV, "sleepy=runner_test_methods:SLEEPY, plain=runner_test_methods:PLAIN")
     assert get_method("sleepy").name == "sleepy" and get_method("plain").name == "plain"

@@ -24,8 +24,9 @@ from hcm.errors import FormatError, HCMInputError
 #:  camera_transform: the SLAM-to-world similarity (log scale s, first-frame height h0, rotation R0);
 #:  start: each track's start position on the ground (xy; ours, see docs/pace.md);
 #:  shape: each track's phenotype β; root: z_Φ and each window's heading; local: z_θ;
-#:  camera: the per-frame camera corrections (R_t, T_t).
-VARIABLE_GROUPS = ("camera_transform", "start", "shape", "root", "local", "camera")
+#:  camera: the per-frame camera corrections (R_t, T_t);
+#:  camera_scale: s and h0 only, the SLAM's rotations kept (the SLAHMR-style method, docs/baselines.md).
+VARIABLE_GROUPS = ("camera_transform", "start", "shape", "root", "local", "camera", "camera_scale")
 #: Loss terms (the paper's E_* names without the E).
 TERMS = ("2d", "beta", "pose", "smooth", "vae", "consist", "contact", "height", "pcl", "cam_smooth")
 

@@ -7,7 +7,8 @@ Variables (groups of :data:`~baselines.pace.config.VARIABLE_GROUPS`):
 * ``start``: each track's first pelvis position on the ground plane (xy);
 * ``shape``: each track's phenotype β;
 * ``root``: each window's ``z_Φ`` and heading (yaw); ``local``: each window's ``z_θ``;
-* ``camera``: per-frame corrections ``dr_t`` (axis-angle) and ``dT_t`` (metres).
+* ``camera``: per-frame corrections ``dr_t`` (axis-angle) and ``dT_t`` (metres);
+* ``camera_scale``: ``log_s`` and ``h0`` alone (the SLAM's rotations kept).
 
 Camera-to-world of frame t: ``R_t = Exp(r0) R0 Exp(dr_t) R^slam_t`` and
 ``T_t = Exp(r0) R0 (s T^slam_t + dT_t) + h0 e_z``; SLAM points land at ``Exp(r0) R0 s X^slam + h0 e_z``.
@@ -41,6 +42,7 @@ GROUP_PARAMS: dict[str, tuple[str, ...]] = {
     "root": ("z_root", "yaw"),
     "local": ("z_local",),
     "camera": ("dr", "dT"),
+    "camera_scale": ("log_s", "h0"),
 }
 
 

@@ -106,7 +106,7 @@ def _fill_nearest(frames: np.ndarray, span: int) -> np.ndarray:
     return np.where(np.abs(frames[left] - t) <= np.abs(frames[right] - t), left, right)
 
 
-def _align_to_up(u: np.ndarray) -> np.ndarray:
+def align_to_up(u: np.ndarray) -> np.ndarray:
     """The least rotation ``(3, 3)`` taking unit ``u`` to +Z."""
     z = np.array([0.0, 0.0, 1.0])
     v = np.cross(u, z)
@@ -234,28 +234,56 @@ def solve_placement(rows_A: list[np.ndarray], rows_b: list[np.ndarray], n_tracks
     return s, float(x[1]), x[2:].reshape(n_tracks, 2), info
 
 
-def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *, device: torch.device | str = "cpu",
-                  dtype: torch.dtype = torch.float32) -> PaceProblem:
-    """The problem and its initialisation from one sequence's observations (see the module docstring)."""
-    check_observations(obs, min_confidence=config.min_confidence)
-    fitted, left_out = fittable_tracks(obs, min_confidence=config.min_confidence)
-    obs = replace(obs, tracks=fitted)
-    slam = obs.slam
-    T = len(slam.R_wc)
-    K_np = np.asarray(obs.K, dtype=np.float64)
-    W_img, H_img = (obs.image_size if obs.image_size is not None
-                    else (int(round(2 * (K_np[0, 0, 2] + 0.5))), int(round(2 * (K_np[0, 1, 2] + 0.5)))))
-    R_s, t_s = np.asarray(slam.R_wc, np.float64), np.asarray(slam.t_wc, np.float64)
-    tracks = sorted(obs.tracks, key=lambda t: t.track_id)
+@dataclass
+class TrackMotion:
+    """The people's initial motion, shared by PACE and the methods built on its model (GLAMR-style):
+    the tracks on the flat frame axis, the detector's poses cut into the prior's windows and encoded, and
+    the translation network's trajectory of the decoded motion. numpy float64 unless said.
 
-    # R0: the mean detected up-axis to +Z.
-    ups = []
-    for tr in tracks:
-        Rc = axis_angle_to_matrix(tr.cam_global_orient)
-        ups.append(np.einsum("tij,tjk->tik", R_s[tr.frames], Rc)[:, :, 2])
-    u = np.concatenate(ups).mean(0)
-    R0 = _align_to_up(u / np.linalg.norm(u))
+    Shapes: K tracks, F flat frames, N windows of W frames, M observed track frames.
+    """
 
+    tracks: list                     # the ObservedTracks, by track id
+    spans: list[int]
+    lay: WindowLayout                # float64 weights, CPU
+    flat_frame: np.ndarray           # (F,) video frame of each flat frame
+    flat_track: np.ndarray           # (F,)
+    observed: np.ndarray             # (F,) bool
+    local_w: Tensor                  # (N, W, 23, 3, 3) float64, the detector's local pose (gaps filled)
+    latents: dict[str, Tensor]       # mu_root, logvar_root, mu_local, logvar_local (N, latent) float64
+    yaw0: Tensor                     # (N,) float64
+    beta0: np.ndarray                # (K, 6) median phenotype in [0, 1]
+    rest_tracks: Tensor              # (K, 24, 3) float64 rest joints of each track's shape
+    ratio: np.ndarray                # (K,) leg length over the training skeleton's
+    velocity: np.ndarray             # (F, 3) m/frame of the training skeleton
+    height: np.ndarray               # (F,)
+    rest0_prior_z: float             # the training skeleton's rest pelvis height
+    obs_flat: np.ndarray             # (M,)
+    obs_frame: np.ndarray            # (M,)
+    keypoints: np.ndarray            # (M, 24, 2)
+    confidence: np.ndarray           # (M, 24), zero below min_confidence
+
+    def trajectory(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Track ``k``'s pelvis path from the translation network, moved to its body by the leg ratio:
+        ``Q (span, 2)`` horizontal displacement from the span's first frame, ``Z (span,)`` height."""
+        off = int(self.lay.offsets[k])
+        sl = slice(off, off + self.spans[k])
+        v = self.velocity[sl, :2] * self.ratio[k]
+        Q = np.concatenate([np.zeros((1, 2)), np.cumsum(v[:-1], axis=0)])
+        return Q, self.ratio[k] * (self.rest0_prior_z + self.height[sl])
+
+    def pelvis_cam(self, k: int) -> np.ndarray:
+        """``(Tk, 3)`` track ``k``'s camera-frame pelvis at its observed frames (the detector's root
+        translation plus the rest pelvis of the track's shape)."""
+        return self.tracks[k].cam_transl + self.rest_tracks[k, 0].numpy()
+
+
+def track_motion(tracks: list, R0: np.ndarray, R_cam: np.ndarray, prior: MotionPrior, body, config) -> TrackMotion:
+    """The people's initial motion with the cameras' rotations ``R0 @ R_cam[t]`` (camera-to-world,
+    ``R0 (3, 3)``, ``R_cam (T, 3, 3)``): world root orientation ``R0 R_t Φ^c_t``, gaps filled by the
+    nearest observed frame, each window canonicalised by its first heading and encoded; the translation
+    network on the decoded windows (see the module docstring)."""
+    tracks = sorted(tracks, key=lambda t: t.track_id)
     spans = [int(tr.frames[-1] - tr.frames[0] + 1) for tr in tracks]
     lay = layout(spans)
     offsets = lay.offsets.numpy()
@@ -266,14 +294,14 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
     local = np.zeros((lay.n_frames, 23, 3, 3))
     observed = np.zeros(lay.n_frames, dtype=bool)
     beta0 = np.zeros((len(tracks), 6))
-    obs_flat, obs_frame, kps, confs, pelvis_cam = [], [], [], [], []
+    obs_flat, obs_frame, kps, confs = [], [], [], []
     for k, tr in enumerate(tracks):
         rel = tr.frames - tr.frames[0]
         near = _fill_nearest(rel, spans[k])
         f_near = tr.frames[near]
         Rc = axis_angle_to_matrix(tr.cam_global_orient)[near]
         sl = slice(offsets[k], offsets[k] + spans[k])
-        root_world[sl] = np.einsum("ij,tjk,tkl->til", R0, R_s[f_near], Rc)
+        root_world[sl] = np.einsum("ij,tjk,tkl->til", R0, R_cam[f_near], Rc)
         local[sl] = axis_angle_to_matrix(tr.body_pose)[near]
         observed[offsets[k] + rel] = True
         beta0[k] = np.median(tr.phenotype, axis=0)
@@ -283,7 +311,6 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         conf = tr.keypoints_2d[..., 2].copy()
         conf[conf < config.min_confidence] = 0.0
         confs.append(conf)
-        pelvis_cam.append(tr.cam_transl)  # + rest pelvis of the track's shape, added below
     beta0 = np.clip(beta0, 0.0, 1.0)
 
     f64 = torch.float64
@@ -309,17 +336,84 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
     vel = stitch(tr_out["velocity"].cpu().to(f64), lay).numpy()          # (F, 3) m/frame, training skeleton
     height = stitch(tr_out["height"].cpu().to(f64), lay).numpy()         # (F,)
     rest0_prior_z = float(rest_prior[0, 2])
+    return TrackMotion(
+        tracks=tracks, spans=spans, lay=lay, flat_frame=flat_frame, flat_track=flat_track, observed=observed,
+        local_w=local_w, latents=lat, yaw0=yaw0, beta0=beta0, rest_tracks=rest_tracks, ratio=ratio,
+        velocity=vel, height=height, rest0_prior_z=rest0_prior_z, obs_flat=np.concatenate(obs_flat),
+        obs_frame=np.concatenate(obs_frame), keypoints=np.concatenate(kps), confidence=np.concatenate(confs))
+
+
+def image_size_of(obs: SequenceObservations, K: np.ndarray) -> tuple[int, int]:
+    """The observations' image size, or the one the principal point of ``K (T, 3, 3)`` implies."""
+    if obs.image_size is not None:
+        return obs.image_size
+    return int(round(2 * (K[0, 0, 2] + 0.5))), int(round(2 * (K[0, 1, 2] + 0.5)))
+
+
+def assemble_problem(name: str, motion: TrackMotion, *, K: np.ndarray, image_size: tuple[int, int],
+                     R_cam: np.ndarray, t_cam: np.ndarray, R0: np.ndarray, scale: float, h0: float,
+                     starts: np.ndarray, points: np.ndarray, point_obs: np.ndarray, pcl_depth: float,
+                     report: dict, config, device: torch.device | str, dtype: torch.dtype) -> PaceProblem:
+    """A :class:`PaceProblem` from the people's motion, the cameras ``R_cam (T, 3, 3)``, ``t_cam (T, 3)``
+    (camera-to-world in their own frame) with the transform ``R0``, ``scale``, ``h0``, the tracks'
+    ``starts (K, 2)`` and E_PCL's points ``(P, 3)`` and observations ``(Q, 4)`` (frame, point, u, v)."""
+    lay = motion.lay
+    f64 = torch.float64
+    pose_weight = (lay.weight * torch.as_tensor(motion.observed)[lay.index]).to(f64)
+    seg = motion.flat_track
+    smooth_valid = (seg[2:] == seg[1:-1]) & (seg[1:-1] == seg[:-2])
+    sig = lambda lv: torch.clamp(torch.exp(0.5 * lv), min=config.vae_min_sigma)  # noqa: E731
+    to = lambda x, dt=dtype: torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x).to(device=device, dtype=dt)  # noqa: E731
+    long = torch.long
+    lat = motion.latents
+    pairs = tuple(p.to(device) for p in overlap_pairs(lay))
+    return PaceProblem(
+        name=name, n_frames=len(R_cam), image_size=(int(image_size[0]), int(image_size[1])),
+        track_ids=[t.track_id for t in motion.tracks],
+        span_start=[int(t.frames[0]) for t in motion.tracks], lay=lay.to(device, dtype),
+        flat_frame=to(motion.flat_frame, long), flat_track=to(motion.flat_track, long),
+        smooth_valid=to(smooth_valid, torch.bool),
+        K=to(K), R_slam=to(R_cam), t_slam=to(t_cam),
+        obs_flat=to(motion.obs_flat, long), obs_frame=to(motion.obs_frame, long),
+        keypoints=to(motion.keypoints), confidence=to(motion.confidence),
+        local_obs=to(motion.local_w), pose_weight=to(pose_weight), pairs=pairs,
+        z_root0=to(lat["mu_root"]), z_local0=to(lat["mu_local"]),
+        mu_root=to(lat["mu_root"]), sigma_root=to(sig(lat["logvar_root"])),
+        mu_local=to(lat["mu_local"]), sigma_local=to(sig(lat["logvar_local"])),
+        yaw0=to(motion.yaw0), beta0=to(motion.beta0), R0_init=to(R0), log_s0=float(np.log(scale)), h0_init=h0,
+        start0=to(starts), points=to(points), pcl_frame=to(point_obs[:, 0], long), pcl_point=to(point_obs[:, 1], long),
+        pcl_uv=to(point_obs[:, 2:4]), pcl_median_depth_slam=pcl_depth, report=report,
+    )
+
+
+def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *, device: torch.device | str = "cpu",
+                  dtype: torch.dtype = torch.float32) -> PaceProblem:
+    """The problem and its initialisation from one sequence's observations (see the module docstring)."""
+    check_observations(obs, min_confidence=config.min_confidence)
+    fitted, left_out = fittable_tracks(obs, min_confidence=config.min_confidence)
+    obs = replace(obs, tracks=fitted)
+    slam = obs.slam
+    T = len(slam.R_wc)
+    K_np = np.asarray(obs.K, dtype=np.float64)
+    R_s, t_s = np.asarray(slam.R_wc, np.float64), np.asarray(slam.t_wc, np.float64)
+    tracks = sorted(obs.tracks, key=lambda t: t.track_id)
+
+    # R0: the mean detected up-axis to +Z.
+    ups = []
+    for tr in tracks:
+        Rc = axis_angle_to_matrix(tr.cam_global_orient)
+        ups.append(np.einsum("tij,tjk->tik", R_s[tr.frames], Rc)[:, :, 2])
+    u = np.concatenate(ups).mean(0)
+    R0 = align_to_up(u / np.linalg.norm(u))
+    motion = track_motion(tracks, R0, R_s, prior, body, config)
 
     # s, h0, starts: the camera-frame pelvis carried into the world lands on the network's trajectory.
     rows_A, rows_b = [], []
     for k, tr in enumerate(tracks):
-        sl = slice(offsets[k], offsets[k] + spans[k])
-        v = vel[sl, :2] * ratio[k]
-        Q = np.concatenate([np.zeros((1, 2)), np.cumsum(v[:-1], axis=0)])  # (span, 2) from the start
-        Z = ratio[k] * (rest0_prior_z + height[sl])
+        Q, Z = motion.trajectory(k)
         rel = tr.frames - tr.frames[0]
-        c = pelvis_cam[k] + rest_tracks[k, 0].numpy()                       # (Tk, 3) camera-frame pelvis
-        A, bvec = placement_rows(Q[rel], Z[rel], c, R_s[tr.frames], t_s[tr.frames], R0, k, len(tracks))
+        A, bvec = placement_rows(Q[rel], Z[rel], motion.pelvis_cam(k), R_s[tr.frames], t_s[tr.frames], R0, k,
+                                 len(tracks))
         rows_A.append(A)
         rows_b.append(bvec)
     pts = np.asarray(slam.points, np.float64).reshape(-1, 3)
@@ -344,32 +438,11 @@ def build_problem(obs: SequenceObservations, prior: MotionPrior, body, config, *
         if (z_cam > 0).any():
             pcl_depth = float(np.median(z_cam[z_cam > 0]))
 
-    obs_flat_np = np.concatenate(obs_flat)
-    pose_weight = (lay.weight * torch.as_tensor(observed)[lay.index]).to(f64)
-    seg = flat_track
-    smooth_valid = (seg[2:] == seg[1:-1]) & (seg[1:-1] == seg[:-2])
-    sig = lambda lv: torch.clamp(torch.exp(0.5 * lv), min=config.vae_min_sigma)  # noqa: E731
-    to = lambda x, dt=dtype: torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x).to(device=device, dtype=dt)  # noqa: E731
-    long = torch.long
     report = {"tracks_left_out": left_out,  # no keypoint at min_confidence (fittable_tracks)
-              "R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": lay.n_windows,
-              "n_flat_frames": lay.n_frames, "leg_ratio": ratio.tolist(), "pcl_observations": int(len(po)),
+              "R0_init": R0.tolist(), "scale_init": s, "h0_init": h0, "n_windows": motion.lay.n_windows,
+              "n_flat_frames": motion.lay.n_frames, "leg_ratio": motion.ratio.tolist(), "pcl_observations": int(len(po)),
               "pcl_observations_in_boxes": int((~keep).sum()),
               "pcl_median_depth_slam": pcl_depth, **fit_info}
-    pairs = tuple(p.to(device) for p in overlap_pairs(lay))
-    return PaceProblem(
-        name=obs.name, n_frames=T, image_size=(int(W_img), int(H_img)), track_ids=[t.track_id for t in tracks],
-        span_start=[int(t.frames[0]) for t in tracks], lay=lay.to(device, dtype),
-        flat_frame=to(flat_frame, long), flat_track=to(flat_track, long), smooth_valid=to(smooth_valid, torch.bool),
-        K=to(K_np), R_slam=to(R_s), t_slam=to(t_s),
-        obs_flat=to(obs_flat_np, long), obs_frame=to(np.concatenate(obs_frame), long),
-        keypoints=to(np.concatenate(kps)), confidence=to(np.concatenate(confs)),
-        local_obs=to(local_w), pose_weight=to(pose_weight), pairs=pairs,
-        z_root0=to(lat["mu_root"]), z_local0=to(lat["mu_local"]),
-        mu_root=to(lat["mu_root"]), sigma_root=to(sig(lat["logvar_root"])),
-        mu_local=to(lat["mu_local"]), sigma_local=to(sig(lat["logvar_local"])),
-        yaw0=to(yaw0), beta0=to(beta0), R0_init=to(R0), log_s0=float(np.log(s)), h0_init=h0,
-        start0=to(starts), points=to(pts), pcl_frame=to(po[:, 0], long), pcl_point=to(po[:, 1], long),
-        pcl_uv=to(po[:, 2:4]), pcl_median_depth_slam=pcl_depth, report=report,
-    )
-
+    return assemble_problem(obs.name, motion, K=K_np, image_size=image_size_of(obs, K_np), R_cam=R_s, t_cam=t_s,
+                            R0=R0, scale=s, h0=h0, starts=starts, points=pts, point_obs=po, pcl_depth=pcl_depth,
+                            report=report, config=config, device=device, dtype=dtype)
