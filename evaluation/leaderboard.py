@@ -24,7 +24,8 @@ from typing import Any
 import matplotlib
 import numpy as np
 
-from evaluation.metrics import PAPER_METRICS, UNITS
+from evaluation import paper
+from evaluation.metrics import CAMERA_METRICS, PAPER_METRICS, UNITS
 from evaluation.plots import new_figure, plot_topdown
 from hcm.errors import FormatError, HCMInputError
 from hcm.io.atomic import write_text
@@ -178,6 +179,26 @@ def overall_matrix(entries: Sequence[Entry]) -> tuple[list[list[float | None]], 
     return values, [[cols[j][i] for j in range(len(PAPER_METRICS))] for i in range(len(entries))]
 
 
+def paper_rows(entries: Sequence[Entry]) -> list[tuple[str, tuple[float, ...]]]:
+    """The paper's own figures for the board's rows that have a counterpart in its HCM table
+    (:func:`evaluation.paper.row_for`: direct, GLAMR, SLAHMR, PACE and PACE's stages and ablations), as
+    ``(the paper's row label, its eight figures)`` in the board's order, each paper row once."""
+    out, seen = [], set()
+    for e in entries:
+        key = paper.row_for(e.name, e.stage)
+        if key is not None and key not in seen:
+            seen.add(key)
+            out.append((paper.LABELS[key], paper.HCM_TABLE[key]))
+    return out
+
+
+#: Where the paper's columns split into human and camera motion (its Table 1's two groups).
+N_HUMAN = len(PAPER_METRICS) - len(CAMERA_METRICS)
+_GROUPS = (f"Human motion: {', '.join(PAPER_METRICS[:N_HUMAN])}; camera motion: {', '.join(CAMERA_METRICS)}.")
+_PAPER_NOTE = (f"The paper's own figures on its HCM dataset ({paper.SOURCE}), not on this benchmark: for reading "
+               "beside the table above, row by row.")
+
+
 def per_sequence_matrix(entries: Sequence[Entry],
                         metric: str) -> tuple[list[str], list[list[float | None]], list[list[bool]]]:
     """For one metric: sequence names, values ``[sequence][method]`` and best-in-row flags."""
@@ -218,7 +239,8 @@ def markdown_board(entries: Sequence[Entry]) -> str:
     """The leaderboard, its CI table and one per-sequence table per metric, in Markdown."""
     stage = _has_stage(entries)
     lead = ["method"] + (["stage"] if stage else [])
-    units = f"Errors in mm; ACCEL and CAM ACCEL in {UNITS['ACCEL'].replace('^2', '²')}. Best (lowest) in bold."
+    units = (f"Errors in mm; ACCEL and CAM ACCEL in {UNITS['ACCEL'].replace('^2', '²')}. Best (lowest) in bold. "
+             + _GROUPS)
 
     def header(cols: Sequence[str], n_lead: int) -> list[str]:
         return ["| " + " | ".join(cols) + " |", "|" + "---|" * n_lead + "---:|" * (len(cols) - n_lead)]
@@ -231,6 +253,10 @@ def markdown_board(entries: Sequence[Entry]) -> str:
     for e, row, flags in zip(entries, values, best):
         cells = [f"**{_fmt(v)}**" if b else _fmt(v) for v, b in zip(row, flags)]
         lines.append("| " + " | ".join(lead_cells(e) + cells) + " |")
+    theirs = paper_rows(entries)
+    if theirs:
+        lines += ["", "## The paper's figures", "", _PAPER_NOTE, ""] + header(["paper's row"] + list(PAPER_METRICS), 1)
+        lines += ["| " + " | ".join([_md_escape(label)] + [_fmt(v) for v in vals]) + " |" for label, vals in theirs]
     lines += ["", "## 95% confidence intervals (bootstrap over sequences)", ""]
     lines += header(lead + list(PAPER_METRICS), len(lead))
     for e in entries:
@@ -282,8 +308,12 @@ def latex_board(entries: Sequence[Entry]) -> str:
     values, best = overall_matrix(entries)
     rows = [lead_cells(e) + [_tex_num(v, bold=b) for v, b in zip(r, f)] for e, r, f in zip(entries, values, best)]
     out = ["% hcm-leaderboard: errors in mm, ACCEL and CAM ACCEL in mm/frame^2; best (lowest) in bold.", ""]
-    out += _tex_table("Results (mm; ACCEL, CAM ACCEL in mm/frame$^2$). Best in bold.", lead + list(PAPER_METRICS),
-                      len(lead), rows)
+    out += _tex_table("Results (mm; ACCEL, CAM ACCEL in mm/frame$^2$). Best in bold. " + tex_escape(_GROUPS),
+                      lead + list(PAPER_METRICS), len(lead), rows)
+    theirs = paper_rows(entries)
+    if theirs:
+        out += _tex_table(tex_escape(_PAPER_NOTE), ["Paper's row"] + list(PAPER_METRICS), 1,
+                          [[tex_escape(label)] + [_tex_num(v) for v in vals] for label, vals in theirs])
     ci_rows = [lead_cells(e) + [("--" if e.ci(m) is None else f"[{e.ci(m)[0]:.1f}, {e.ci(m)[1]:.1f}]")
                                 for m in PAPER_METRICS] for e in entries]
     out += _tex_table("95\\% confidence intervals (bootstrap over sequences).", lead + list(PAPER_METRICS),
@@ -409,6 +439,12 @@ def _html_num(v: float | None, *, bold: bool, title: str | None = None) -> str:
     return f'<td class="num"{attr}>{cell}</td>'
 
 
+def _html_groups(n_lead: int) -> str:
+    """The header row naming the human and the camera columns (the paper's Table 1 groups)."""
+    return (f'<tr class="groups"><th colspan="{n_lead}"></th><th colspan="{N_HUMAN}">human motion</th>'
+            f'<th colspan="{len(CAMERA_METRICS)}">camera motion</th></tr>')
+
+
 def html_board(entries: Sequence[Entry], *, gt_root: str | Path | None = None,
                max_sequences: int = DEFAULT_MAX_PLOT_SEQUENCES) -> str:
     """One self-contained HTML page: the tables (CIs on hover), trajectories and heuristic bars."""
@@ -420,13 +456,21 @@ def html_board(entries: Sequence[Entry], *, gt_root: str | Path | None = None,
              "<h1>HCM-bench leaderboard</h1>",
              f"<p>{len(entries)} method{'s' if len(entries) != 1 else ''} on {len(entries[0].sequences)} sequences. Errors in mm; ACCEL and CAM ACCEL "
              "in mm/frame². Best (lowest) in bold; hover a value for its 95% bootstrap confidence interval.</p>",
-             '<table id="leaderboard"><thead><tr>' + "".join(f"<th>{_h(c)}</th>" for c in lead + list(PAPER_METRICS))
-             + "</tr></thead><tbody>"]
+             '<table id="leaderboard"><thead>' + _html_groups(len(lead))
+             + "<tr>" + "".join(f"<th>{_h(c)}</th>" for c in lead + list(PAPER_METRICS)) + "</tr></thead><tbody>"]
     for e, row, flags in zip(entries, values, best):
         cells = [f"<td>{_h(e.name)}</td>"] + ([f"<td>{_h(e.stage or '')}</td>"] if stage else [])
         cells += [_html_num(v, bold=b, title=f"95% CI {_fmt_ci(e.ci(m))}") for m, v, b in zip(PAPER_METRICS, row, flags)]
         parts.append("<tr>" + "".join(cells) + "</tr>")
     parts.append("</tbody></table>")
+    theirs = paper_rows(entries)
+    if theirs:
+        parts.append(f"<h2>The paper's figures</h2><p>{_h(_PAPER_NOTE)}</p>"
+                     '<table id="paper"><thead>' + _html_groups(1) + "<tr><th>paper's row</th>"
+                     + "".join(f"<th>{_h(c)}</th>" for c in PAPER_METRICS) + "</tr></thead><tbody>")
+        parts += ["<tr>" + f"<td>{_h(label)}</td>" + "".join(_html_num(v, bold=False) for v in vals) + "</tr>"
+                  for label, vals in theirs]
+        parts.append("</tbody></table>")
     parts.append('<h2>Per sequence</h2><p>One table per metric; best method of each sequence in bold.</p>'
                  '<div class="plots">')
     for m in PAPER_METRICS:
@@ -480,5 +524,5 @@ def write_board(entries: Sequence[Entry], out: str | Path, *, gt_root: str | Pat
     return fmt
 
 
-__all__ = ["Entry", "best_mask", "check_same_dataset", "heuristic_bar_pngs", "html_board", "latex_board",
+__all__ = ["Entry", "best_mask", "paper_rows", "check_same_dataset", "heuristic_bar_pngs", "html_board", "latex_board",
            "load_entries", "markdown_board", "read_results", "trajectory_pngs", "write_board"]

@@ -38,3 +38,25 @@ LABELS: dict[str, str] = {
 def paper_row(name: str) -> dict[str, float]:
     """One row of the table as ``{column: figure}``."""
     return dict(zip(COLUMNS, HCM_TABLE[name]))
+
+
+#: The row of the paper's table each bundled method's board row stands beside (``hcm-leaderboard``).
+_METHOD_ROWS: dict[str, str] = {"direct": "direct", "glamr": "glamr", "slahmr": "slahmr", "pace": "stage4"}
+#: PACE's stage and ablation rows (the variant folders of ``hcm-baseline pace --stages 1,2,3,4 --variants``).
+_PACE_ROWS = ("stage1", "stage2", "stage3", "stage4", "stage4_no_pcl", "stages_2-4", "stages_3-4")
+SOURCE = 'PACE (Kocabas et al., 3DV 2024), "State-of-the-art comparison and ablation studies on the HCM dataset"'
+
+
+def row_for(method: str, stage: str | None = None) -> str | None:
+    """The key of :data:`HCM_TABLE` a board row of ``method`` (and ``stage``, a variant folder such as
+    ``stage1``) corresponds to, or None: ``pace`` with no stage or ``stage4`` is the paper's PACE row,
+    ``pace`` with ``stage1`` … ``stages_3-4`` its ablation rows; ``direct``, ``glamr`` and ``slahmr``
+    their rows (stages of those have none)."""
+    key = _METHOD_ROWS.get(method.strip().lower())
+    if key is None:
+        return None
+    if not stage:
+        return key
+    if key == "stage4" and stage in _PACE_ROWS:
+        return stage
+    return None

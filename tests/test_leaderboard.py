@@ -318,3 +318,31 @@ def test_markdown_board_escapes_names_as_the_html_board_does(board_inputs, tmp_p
     assert all(len(r) == 2 + len(PAPER_METRICS) for r in rows), rows  # "\|" splits no cell
     assert not lines[start + 4].startswith("|") and "next" in lines[start + 3]  # no extra row
     assert "seq_00000" in md  # an underscore inside a word stays as it is
+
+
+def test_the_papers_figures_stand_beside_the_rows_that_have_one(board_inputs, tmp_path):
+    """Rows named as the bundled methods get the paper's own figures in a block of their own (Markdown,
+    LaTeX, HTML), in the board's order; rows the paper has no counterpart for get none."""
+    from evaluation.paper import HCM_TABLE, LABELS, row_for
+
+    assert [row_for(*a) for a in [("pace", None), ("pace", "stage1"), ("pace", "stages_2-4"), ("direct", None),
+                                  ("glamr", "init"), ("slahmr", None), ("mine", None)]] == \
+        ["stage4", "stage1", "stages_2-4", "direct", None, "slahmr", None]
+    out = tmp_path / "board.md"
+    assert main([*map(str, board_inputs["files"]), "--out", str(out), "--names", "direct,pace"]) == 0
+    md = out.read_text()
+    block = md.split("## The paper's figures")[1].split("\n## ")[0]
+    rows = _table_rows(block, "paper's row")
+    assert [r[0] for r in rows] == [LABELS["direct"], LABELS["stage4"]]
+    assert rows[0][1:] == [f"{v:.1f}" for v in HCM_TABLE["direct"]]
+    assert rows[1][1:] == [f"{v:.1f}" for v in HCM_TABLE["stage4"]]
+    assert "Human motion: W-MPJPE, WA-MPJPE, W-RJE, PA-MPJPE, ACCEL; camera motion: ATE, ATE-S, CAM ACCEL." in md
+    assert main([*map(str, board_inputs["files"]), "--out", str(tmp_path / "plain.md")]) == 0
+    assert "The paper's figures" not in (tmp_path / "plain.md").read_text()
+    assert main([*map(str, board_inputs["files"]), "--out", str(tmp_path / "b.tex"), "--names", "direct,pace"]) == 0
+    tex = (tmp_path / "b.tex").read_text()
+    assert tex.count(r"\begin{tabular}") == 3 + len(PAPER_METRICS) and "1137.3" in tex
+    assert main([*map(str, board_inputs["files"]), "--out", str(tmp_path / "b.html"), "--names", "direct,pace"]) == 0
+    page = (tmp_path / "b.html").read_text()
+    assert page.index('<table id="leaderboard">') < page.index('<table id="paper">') < page.index("Per sequence")
+    assert page.count('<tr class="groups">') == 2 and '<th colspan="5">human motion</th>' in page
