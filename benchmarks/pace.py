@@ -37,37 +37,55 @@ def _fmt(v) -> str:
     return "—" if v is None else f"{v:.1f}"
 
 
-def accuracy(args: argparse.Namespace) -> None:
-    from baselines.pace.method import PaceOptions
-    from baselines.pace.config import PaceConfig, merged
+def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: int | None) -> tuple[list[str], Path]:
+    """The dataset perceived once into ``WORK/obs_NOISE`` (only the sequences not yet there) and a folder
+    of links to the first ``sequences`` of them, ``WORK/obs_NOISE_N``, which keeps the runner to them.
+    Returns the sequence names and that folder (shared by benchmarks/methods.py)."""
     from baselines.perception.perceive import perceive_dataset
+    from hcm.io.dataset import Dataset
+
+    ds = Dataset(dataset)
+    names = ds.sequence_names[:sequences] if sequences else ds.sequence_names
+    obs = work / f"obs_{noise}"
+    todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
+    if todo:
+        # "zero": perfect detections and a drift-free SLAM that keeps only its unknown scale (a diagnosis)
+        from baselines.perception.noise import PRESETS
+
+        preset = PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else noise
+        perceive_dataset(dataset, obs, noise=preset, seed=seed, sequences=todo)
+    sub = work / f"obs_{noise}_{len(names)}"
+    sub.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        link = sub / n
+        if not link.exists():
+            link.symlink_to((obs / n).resolve(), target_is_directory=True)
+    return names, sub
+
+
+def pace_options(steps: int, config: str | None, *, variants: bool = True):
+    """PACE as this benchmark runs it: ``steps`` a stage, every stage's folder and (``variants``) the
+    ablation rows written (shared by benchmarks/methods.py)."""
+    from baselines.pace.config import PaceConfig
+    from baselines.pace.method import PaceOptions
+
+    base = PaceConfig.from_file(config) if config else PaceConfig()
+    return PaceOptions(config=base.with_steps(steps), write_stages=(1, 2, 3, 4) if variants else (), variants=variants)
+
+
+def accuracy(args: argparse.Namespace) -> None:
+    from baselines.pace.config import merged
     from baselines.runner import get_method, run_method
     from evaluation.evaluate import evaluate
     from hcm.io.dataset import Dataset
 
     work: Path = args.work
     ds = Dataset(args.dataset)
-    names = ds.sequence_names[: args.sequences] if args.sequences else ds.sequence_names
-    obs = work / f"obs_{args.noise}"
-    todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
-    if todo:
-        # "zero": perfect detections and a drift-free SLAM that keeps only its unknown scale (a diagnosis)
-        from baselines.perception.noise import PRESETS
-
-        noise = PRESETS["paper"].scaled("zero", 0.0) if args.noise == "zero" else args.noise
-        perceive_dataset(args.dataset, obs, noise=noise, seed=args.seed, sequences=todo)
-    # Only the chosen sequences are run: a folder of links keeps the runner to them.
-    sub = work / f"obs_{args.noise}_{len(names)}"
-    sub.mkdir(parents=True, exist_ok=True)
-    for n in names:
-        link = sub / n
-        if not link.exists():
-            link.symlink_to((obs / n).resolve(), target_is_directory=True)
+    names, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
     t0 = time.perf_counter()
     run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True,
                workers=args.workers)
-    base = PaceConfig.from_file(args.config) if args.config else PaceConfig()
-    opts = PaceOptions(config=base.with_steps(args.steps), write_stages=(1, 2, 3, 4), variants=True)
+    opts = pace_options(args.steps, args.config)
     run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True,
                workers=args.workers)
     print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
@@ -237,14 +255,12 @@ def figures(args: argparse.Namespace, name: str) -> None:
 def runtime(args: argparse.Namespace) -> None:
     import torch
 
-    from baselines.pace.config import PaceConfig
-    from baselines.pace.method import PaceOptions, run_pace
+    from baselines.pace.method import run_pace
     from baselines.perception.perceive import perceive_dataset
     from hcm.fixtures import make_dataset
     from hcm.io.observations import read_observations
 
-    base = PaceConfig.from_file(args.config) if args.config else PaceConfig()
-    opts = PaceOptions(config=base.with_steps(args.steps))
+    opts = pace_options(args.steps, args.config, variants=False)
     print(f"PACE runtime, all four stages of {args.steps} steps, {args.people} people, one process, "
           f"{torch.get_num_threads()} torch threads, device {args.device}\n")
     print("| frames | windows | seconds | seconds per step |")

@@ -1,0 +1,45 @@
+"""``benchmarks/methods.py`` (docs/baselines.md): the paper's order checks and the runtime plot."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "methods.py"
+
+
+@pytest.fixture(scope="module")
+def script():
+    spec = importlib.util.spec_from_file_location("methods_benchmark", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_order_checks_follow_the_papers_table(script):
+    from evaluation.paper import HCM_TABLE, COLUMNS, row_for
+
+    paper = {m: dict(zip(COLUMNS, HCM_TABLE[row_for(m)])) for m in script.METHODS}
+    assert [ok for _, ok in script.order_checks(paper)] == ["yes", "yes", "yes"]
+    swapped = {**paper, "slahmr": {**paper["slahmr"], "W-MPJPE": 2000.0}}  # SLAHMR now behind direct
+    assert [ok for _, ok in script.order_checks(swapped)] == ["NO", "yes", "yes"]
+    no_glamr = {m: v for m, v in paper.items() if m != "glamr"}
+    assert [ok for _, ok in script.order_checks(no_glamr)] == ["yes", "yes", "not measured"]
+
+
+def test_runtime_plot_is_a_log_log_picture(script, tmp_path):
+    out = tmp_path / "runtime.png"
+    script.plot_runtime([250, 500, 1000], {"pace": ([10.0, 14.0, 20.0], 0.5), "slahmr": ([30.0, 110.0, 450.0], 1.95)}, out)
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape[0] > 200 and img.shape[1] > 300 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+
+
+def test_unknown_method_is_refused(tmp_path):
+    r = subprocess.run([sys.executable, str(SCRIPT), "--runtime", "--methods", "nope"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--methods: unknown method 'nope'" in r.stderr
