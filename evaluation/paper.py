@@ -49,10 +49,13 @@ SOURCE = 'PACE (Kocabas et al., 3DV 2024), "State-of-the-art comparison and abla
 
 def row_for(method: str, stage: str | None = None) -> str | None:
     """The key of :data:`HCM_TABLE` a board row of ``method`` (and ``stage``, a variant folder such as
-    ``stage1``) corresponds to, or None: ``pace`` with no stage or ``stage4`` is the paper's PACE row,
+    ``stage1``) corresponds to, or None. ``method`` is a bundled method's name, or begins with one and a
+    space (``pace (100 steps a stage)``, as ``make demo`` labels its rows). ``pace`` with no stage or
+    ``stage4`` is the paper's PACE row,
     ``pace`` with ``stage1`` … ``stages_3-4`` its ablation rows; ``direct``, ``glamr`` and ``slahmr``
     their rows (stages of those have none)."""
-    key = _METHOD_ROWS.get(method.strip().lower())
+    words = method.strip().lower().split()
+    key = _METHOD_ROWS.get(words[0]) if words else None
     if key is None:
         return None
     if not stage:

@@ -326,8 +326,9 @@ def test_the_papers_figures_stand_beside_the_rows_that_have_one(board_inputs, tm
     from evaluation.paper import HCM_TABLE, LABELS, row_for
 
     assert [row_for(*a) for a in [("pace", None), ("pace", "stage1"), ("pace", "stages_2-4"), ("direct", None),
-                                  ("glamr", "init"), ("slahmr", None), ("mine", None)]] == \
-        ["stage4", "stage1", "stages_2-4", "direct", None, "slahmr", None]
+                                  ("glamr", "init"), ("slahmr", None), ("mine", None), ("pace (100 steps a stage)", None),
+                                  ("paceish", None)]] == \
+        ["stage4", "stage1", "stages_2-4", "direct", None, "slahmr", None, "stage4", None]
     out = tmp_path / "board.md"
     assert main([*map(str, board_inputs["files"]), "--out", str(out), "--names", "direct,pace"]) == 0
     md = out.read_text()
