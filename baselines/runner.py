@@ -224,8 +224,10 @@ def _compute(job: tuple[Method, Any, str, RunContext]) -> tuple[SequencePredicti
         out = method.run(obs, options, ctx)
     except FormatError:
         raise
-    except HCMInputError as exc:  # name the observations it is about
-        raise HCMInputError(f"{seq_dir}: {exc}") from None
+    except HCMInputError as exc:  # name the observations it is about (once: a method may name the sequence)
+        msg = str(exc)
+        msg = msg[len(obs.name) + 2:] if msg.startswith(f"{obs.name}: ") else msg
+        raise HCMInputError(f"{seq_dir}: {msg}") from None
     if isinstance(out, SequencePrediction):
         return out, {}, None
     if not isinstance(out, MethodOutput):

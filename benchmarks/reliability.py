@@ -824,6 +824,12 @@ def baseline_cases() -> list[Case]:
         ("pace --stages 9", f"pace {common} --stages 9", "--stages"),
         ("pace --config missing", f"pace {common} --config nowhere.json", "nowhere.json"),
         ("pace --config not JSON", f"pace {common} --config bad.json", "bad.json", {"prepare": (write_text("bad.json", "{"),)}),
+        ("glamr --steps -1", f"glamr {common} --steps -1", "--steps"),
+        ("glamr --lr 0", f"glamr {common} --lr 0", "--lr"),
+        ("glamr without intrinsics.npz", f"glamr {common}", "intrinsics", {"prepare": (remove(intrinsics),)}),
+        ("slahmr --chunk-size 0", f"slahmr {common} --chunk-size 0", "--chunk-size"),
+        ("slahmr --root-iters -1", f"slahmr {common} --root-iters -1", "--root-iters"),
+        ("slahmr without slam.npz", f"slahmr {common}", "slam", {"prepare": (remove(slam),)}),
         ("tracks.npz unreadable (permissions)", f"direct {common}", ("tracks.npz", "Permission denied"),
          {"prepare": (unreadable(tracks),), "unreadable": True}),
     ]

@@ -52,8 +52,10 @@ class GlamrOptions:
     dtype: str = "float32"
 
     def __post_init__(self) -> None:
-        if self.steps < 0 or not self.lr > 0:
-            raise HCMInputError(f"glamr: expected --steps >= 0 and --lr > 0, got {self.steps}, {self.lr}")
+        if self.steps < 0:
+            raise HCMInputError(f"glamr: --steps: expected a number >= 0, got {self.steps}")
+        if not self.lr > 0:
+            raise HCMInputError(f"glamr: --lr: expected a number > 0, got {self.lr}")
 
     def config(self) -> PaceConfig:
         """PACE's weights with the one refinement stage."""

@@ -177,6 +177,8 @@ def run_slahmr(obs: SequenceObservations, options: SlahmrOptions | None = None, 
     from hcm.body import get_body_model
 
     options = options or SlahmrOptions()
+    if obs.slam is None:
+        raise HCMInputError(f"{obs.name}: no slam.npz; the SLAHMR-style method needs the SLAM cameras")
     t0 = time.perf_counter()
     tdtype = {"float32": torch.float32, "float64": torch.float64}[options.dtype]
     prior = _prior(options.prior_weights, device)
