@@ -126,7 +126,8 @@ def runtime(args: argparse.Namespace) -> None:
                 times.append(time.perf_counter() - t0)
             slope = float(np.polyfit(np.log(args.frames), np.log(times), 1)[0]) if len(times) > 1 else math.nan
             curves[m] = (times, slope)
-            print(f"| {m} | " + " | ".join(f"{t:.1f}" for t in times) + f" | {slope:.2f} |")
+            exponent = "—" if math.isnan(slope) else f"{slope:.2f}"  # one length has no exponent
+            print(f"| {m} | " + " | ".join(f"{t:.1f}" for t in times) + f" | {exponent} |")
     if args.plot:
         plot_runtime(args.frames, curves, args.plot)
         print(f"\nplot → {args.plot}")
