@@ -30,3 +30,19 @@ def noisy_predictions(tmp_path: Path, tiny_dataset) -> Path:
     rng = np.random.default_rng(8)
     write_predictions(tmp_path / "pred", [make_prediction(s, rng, joint_noise=0.02, camera_noise=0.01) for s in seqs])
     return tmp_path / "pred"
+
+
+@pytest.fixture(scope="module")
+def tiny_obs(tmp_path_factory):
+    """``ROOT/gt`` and ``ROOT/obs``: one 80-frame arc-camera sequence, two people (Anny on the fixture
+    motion), perceived with ``low`` noise; the optimisers' tests (PACE, GLAMR-style, SLAHMR-style) share
+    it, one copy per test module (some move its ``gt`` away and back)."""
+    from test_baseline_direct import make_anny_dataset
+
+    from baselines.perception.perceive import perceive_dataset
+
+    root = tmp_path_factory.mktemp("optimisers")
+    make_anny_dataset(root / "gt", np.random.default_rng(3), n_sequences=1, n_frames=80, n_people=2,
+                      heuristics=("arc",))
+    perceive_dataset(root / "gt", root / "obs", noise="low", seed=0)
+    return root

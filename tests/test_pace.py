@@ -131,20 +131,6 @@ def test_config_round_trip_and_refusals(tmp_path):
 # ---- PACE on a tiny sequence ------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def tiny_obs(tmp_path_factory):
-    """One 80-frame arc-camera sequence, two people (Anny on the fixture motion), ``low`` noise."""
-    from test_baseline_direct import make_anny_dataset
-
-    from baselines.perception.perceive import perceive_dataset
-
-    root = tmp_path_factory.mktemp("pace")
-    make_anny_dataset(root / "gt", np.random.default_rng(3), n_sequences=1, n_frames=80, n_people=2,
-                      heuristics=("arc",))
-    perceive_dataset(root / "gt", root / "obs", noise="low", seed=0)
-    return root
-
-
 def _read(root: Path):
     from hcm.io.observations import read_observations
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from baselines.slahmr.method import SlahmrOptions, horizon_problem, horizons, run_slahmr
-from test_glamr import _read, tiny_obs  # noqa: F401  (the shared tiny sequence)
+from test_glamr import _read
 
 CHEAP = dict(root_iters=3, smooth_iters=3, init_steps=2, chunk_steps=1, chunk_size=40, lbfgs_max_iter=4)
 
@@ -23,7 +23,7 @@ def test_horizons_follow_slahmrs_chunk_count():
     assert horizons(5, chunk_size=10, init_steps=1, chunk_steps=1) == [5, 5, 5]
 
 
-def test_horizon_masks_the_data_terms_of_later_frames(tiny_obs):  # noqa: F811
+def test_horizon_masks_the_data_terms_of_later_frames(tiny_obs):
     from baselines.pace.method import _prior
     from baselines.pace.problem import build_problem
     from hcm.body import get_body_model
@@ -43,7 +43,7 @@ def test_horizon_masks_the_data_terms_of_later_frames(tiny_obs):  # noqa: F811
     assert torch.equal(back.confidence, p.confidence) and torch.equal(back.pose_weight, p.pose_weight)
 
 
-def test_slahmr_keeps_the_slam_rotations_lowers_its_energy_and_beats_direct(tiny_obs, tmp_path):  # noqa: F811
+def test_slahmr_keeps_the_slam_rotations_lowers_its_energy_and_beats_direct(tiny_obs, tmp_path):
     from baselines.direct import direct_sequence
     from evaluation.evaluate import evaluate
     from hcm.io.predictions import write_prediction
@@ -71,7 +71,7 @@ def test_slahmr_keeps_the_slam_rotations_lowers_its_energy_and_beats_direct(tiny
     assert slahmr["W-MPJPE"] < direct["W-MPJPE"], (slahmr, direct)
 
 
-def test_hcm_baseline_slahmr_is_deterministic_and_refuses_bad_flags(tiny_obs, tmp_path, capsys):  # noqa: F811
+def test_hcm_baseline_slahmr_is_deterministic_and_refuses_bad_flags(tiny_obs, tmp_path, capsys):
     from baselines.baseline_cli import main
 
     obs = tmp_path / "obs"
@@ -89,3 +89,31 @@ def test_hcm_baseline_slahmr_is_deterministic_and_refuses_bad_flags(tiny_obs, tm
     (obs / "seq_00000" / "slam.npz").unlink()
     assert main(["slahmr", "--obs", str(obs), "--out", str(tmp_path / "d")] + flags) == 2
     assert "slam" in capsys.readouterr().err
+
+
+def test_a_non_finite_energy_puts_the_variables_back_and_ends_the_phase(tiny_obs, monkeypatch):
+    """SLAHMR reloads its checkpoint on a NaN loss; ours restores the variables of before the step."""
+    from baselines.pace.method import _prior
+    from baselines.pace.model import PaceModel
+    from baselines.pace.optimize import state
+    from baselines.pace.problem import build_problem
+    from baselines.slahmr.method import _lbfgs_phase
+    from hcm.body import get_body_model
+
+    opts = SlahmrOptions(lbfgs_max_iter=2)
+    cfg = opts.config("root_fit")
+    prior, body = _prior(None, "cpu"), get_body_model("anny", dtype=torch.float32)
+    model = PaceModel(build_problem(_read(tiny_obs), prior, body, cfg), prior, body, cfg)
+    full = {"confidence": model.problem.confidence, "pose_weight": model.problem.pose_weight}
+    before = state(model)
+    energy = PaceModel.energy
+
+    def broken(self, terms, **kw):  # finite while L-BFGS steps, NaN when the step is checked
+        total, vals, out = energy(self, terms, **kw)
+        return (total if torch.is_grad_enabled() else total * float("nan")), vals, out
+
+    monkeypatch.setattr(PaceModel, "energy", broken)
+    log = _lbfgs_phase(model, "root_fit", [None] * 3, opts, full=full, progress=None)
+    assert log["stopped"] == "non-finite energy at step 0" and log["total"] == []
+    for k, v in model.vars.state_dict().items():
+        assert torch.equal(v, before[k]), k

@@ -29,6 +29,7 @@ from baselines.pace.optimize import Progress, run_stage, snapshot
 from baselines.pace.problem import (
     PaceProblem,
     assemble_problem,
+    check_tracks,
     fittable_tracks,
     image_size_of,
     track_motion,
@@ -66,28 +67,11 @@ class GlamrOptions:
                 "dtype": self.dtype, "config": self.config().to_dict()}
 
 
-def check_observations(obs: SequenceObservations, *, min_confidence: float) -> None:
-    """Refuse observations the method cannot use, with one line naming the part (SLAM is not needed)."""
-    K = getattr(obs, "K", None)
-    if K is None:
-        raise HCMInputError(f"{obs.name}: no intrinsics.npz; the GLAMR-style method needs the per-frame K")
-    if not obs.tracks:
-        raise HCMInputError(f"{obs.name}: tracks.npz has no track; the GLAMR-style method has nobody to follow")
-    if not fittable_tracks(obs, min_confidence=min_confidence)[0]:
-        raise HCMInputError(f"{obs.name}: no track has a keypoint with confidence >= {min_confidence}; "
-                            "the GLAMR-style method has nobody to follow")
-    for t in obs.tracks:
-        if len(t.frames) > 1 and np.any(np.diff(t.frames) <= 0):
-            raise HCMInputError(f"{obs.name}: track {t.track_id}: frames are not strictly increasing")
-        if len(t.frames) and (t.frames[0] < 0 or t.frames[-1] >= len(K)):
-            raise HCMInputError(f"{obs.name}: track {t.track_id}: frames outside the {len(K)} frames of intrinsics.npz")
-
-
 def build_glamr_problem(obs: SequenceObservations, prior, body, config: PaceConfig, *, device="cpu",
                         dtype=torch.float32) -> PaceProblem:
     """The people's motion and the cameras they imply, as a :class:`PaceProblem` whose "SLAM" cameras
     are the people's (scale 1, no transform, no points)."""
-    check_observations(obs, min_confidence=config.min_confidence)
+    check_tracks(obs, min_confidence=config.min_confidence, who="the GLAMR-style method")  # SLAM is not needed
     fitted, left_out = fittable_tracks(obs, min_confidence=config.min_confidence)
     tracks = sorted(fitted, key=lambda t: t.track_id)
     K_np = np.asarray(obs.K, dtype=np.float64)
@@ -117,16 +101,13 @@ def run_glamr(obs: SequenceObservations, options: GlamrOptions | None = None, *,
               progress: Progress | None = None) -> MethodOutput:
     """The GLAMR-style method on one sequence's observations (SLAM, if present, is not read): the
     prediction after the refinement, ``init`` (the people's cameras before it) as a variant, and a log."""
-    from baselines.pace.method import _prior
-    from hcm.body import get_body_model
+    from baselines.pace.method import optimiser_parts
 
     options = options or GlamrOptions()
     obs = replace(obs, slam=None)  # what the method is given: no camera
     t0 = time.perf_counter()
     cfg = options.config()
-    tdtype = {"float32": torch.float32, "float64": torch.float64}[options.dtype]
-    prior = _prior(options.prior_weights, device)
-    body = get_body_model(obs.meta.get("body_model", "anny"), device=device, dtype=tdtype)
+    tdtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device=device)
     problem = build_glamr_problem(obs, prior, body, cfg, device=device, dtype=tdtype)
     model = PaceModel(problem, prior, body, cfg)
     t_init = time.perf_counter() - t0

@@ -62,6 +62,18 @@ def _prior(weights: str | None, device: str):
     return _PRIORS[key]
 
 
+def optimiser_parts(obs: SequenceObservations, *, prior_weights: str | None, dtype: str, device: str):
+    """What every optimiser built on PACE's model starts from: the torch dtype named by ``dtype``
+    (``float32`` or ``float64``), the motion prior (cached per weights and device) and the observations'
+    body model in that precision on ``device`` (a cached copy; the generator's stays float64)."""
+    from hcm.body import get_body_model
+
+    tdtype = {"float32": torch.float32, "float64": torch.float64}[dtype]
+    prior = _prior(prior_weights, device)
+    body = get_body_model(obs.meta.get("body_model", "anny"), device=device, dtype=tdtype)
+    return tdtype, prior, body
+
+
 def run_pace(obs: SequenceObservations, options: PaceOptions | None = None, *, device: str = "cpu",
              progress: Progress | None = None) -> PaceResult:
     """PACE on one sequence's observations (nothing else is read).
@@ -74,14 +86,9 @@ def run_pace(obs: SequenceObservations, options: PaceOptions | None = None, *, d
 
 
 def _run_pace(obs: SequenceObservations, options: PaceOptions, *, device: str, progress: Progress | None) -> PaceResult:
-    from hcm.body import get_body_model
-
     cfg = options.config
     t0 = time.perf_counter()
-    dtype = {"float32": torch.float32, "float64": torch.float64}[options.dtype]
-    prior = _prior(options.prior_weights, device)
-    # The body in the optimiser's precision, on its device (a cached copy; the generator's stays float64).
-    body = get_body_model(obs.meta.get("body_model", "anny"), device=device, dtype=dtype)
+    dtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device=device)
     problem = build_problem(obs, prior, body, cfg, device=device, dtype=dtype)
     model = PaceModel(problem, prior, body, cfg)
     t_init = time.perf_counter() - t0

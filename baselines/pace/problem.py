@@ -138,19 +138,28 @@ def check_observations(obs: SequenceObservations, *, min_confidence: float) -> N
     where = f"{obs.name}"
     if obs.slam is None:
         raise HCMInputError(f"{where}: no slam.npz; PACE needs the SLAM cameras and points")
+    check_tracks(obs, min_confidence=min_confidence, who="PACE")
+    if len(obs.K) != len(obs.slam.R_wc):
+        raise HCMInputError(f"{where}: intrinsics.npz has {len(obs.K)} frames but slam.npz has {len(obs.slam.R_wc)}")
+
+
+def check_tracks(obs: SequenceObservations, *, min_confidence: float, who: str) -> None:
+    """Refuse what no method on PACE's model can fit, with one line naming the part (``who``: the
+    method, for the message): no intrinsics, no track, no track with a confident keypoint, a track whose
+    frames do not increase or lie outside the intrinsics' frames."""
     K = getattr(obs, "K", None)
     if K is None:
-        raise HCMInputError(f"{where}: no intrinsics.npz; PACE needs the per-frame intrinsics K the method is given")
-    if len(K) != len(obs.slam.R_wc):
-        raise HCMInputError(f"{where}: intrinsics.npz has {len(K)} frames but slam.npz has {len(obs.slam.R_wc)}")
+        raise HCMInputError(f"{obs.name}: no intrinsics.npz; {who} needs the per-frame intrinsics K the method is given")
     if not obs.tracks:
-        raise HCMInputError(f"{where}: tracks.npz has no track; PACE has nobody to fit")
+        raise HCMInputError(f"{obs.name}: tracks.npz has no track; {who} has nobody to fit")
     if not fittable_tracks(obs, min_confidence=min_confidence)[0]:
-        raise HCMInputError(f"{where}: no track has a keypoint with confidence >= {min_confidence}; "
-                            "PACE has nobody to fit")
+        raise HCMInputError(f"{obs.name}: no track has a keypoint with confidence >= {min_confidence}; "
+                            f"{who} has nobody to fit")
     for t in obs.tracks:
         if len(t.frames) > 1 and np.any(np.diff(t.frames) <= 0):
-            raise HCMInputError(f"{where}: track {t.track_id}: frames are not strictly increasing")
+            raise HCMInputError(f"{obs.name}: track {t.track_id}: frames are not strictly increasing")
+        if len(t.frames) and (t.frames[0] < 0 or t.frames[-1] >= len(K)):
+            raise HCMInputError(f"{obs.name}: track {t.track_id}: frames outside the {len(K)} frames of intrinsics.npz")
 
 
 def ground_height_slam(points: np.ndarray, R0: np.ndarray) -> float | None:

@@ -173,16 +173,13 @@ def run_slahmr(obs: SequenceObservations, options: SlahmrOptions | None = None, 
                progress: Progress | None = None) -> MethodOutput:
     """The SLAHMR-style method on one sequence's observations: the prediction after ``motion_chunks``,
     ``root_fit`` and ``smooth_fit`` as variants, and a log."""
-    from baselines.pace.method import _prior
-    from hcm.body import get_body_model
+    from baselines.pace.method import optimiser_parts
 
     options = options or SlahmrOptions()
     if obs.slam is None:
         raise HCMInputError(f"{obs.name}: no slam.npz; the SLAHMR-style method needs the SLAM cameras")
     t0 = time.perf_counter()
-    tdtype = {"float32": torch.float32, "float64": torch.float64}[options.dtype]
-    prior = _prior(options.prior_weights, device)
-    body = get_body_model(obs.meta.get("body_model", "anny"), device=device, dtype=tdtype)
+    tdtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device=device)
     cfg0 = options.config("root_fit")
     problem = build_problem(obs, prior, body, cfg0, device=device, dtype=tdtype)
     model = PaceModel(problem, prior, body, cfg0)
