@@ -317,10 +317,12 @@ def _progress(enabled: bool):
 
 def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, options: Any, workers: int = 1,
                device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True,
-               sequences: list[str] | None = None) -> list[str]:
+               sequences: list[str] | None = None,
+               on_written: Callable[[str], None] | None = None) -> list[str]:
     """Run ``method`` on every ``OBS/seq_*/`` (or only on ``sequences``, names of it) and write ``OUT``
     (module docstring); return the names of the sequences written by this call (those already done are
-    skipped unless ``force``).
+    skipped unless ``force``). ``on_written(name)`` is called in this process as each sequence's files
+    are in place (a benchmark scores it there, so a long run keeps what it has finished).
 
     Bad input raises :class:`~hcm.errors.HCMInputError` (a :class:`~hcm.errors.FormatError` naming the
     file and key where there is one); Ctrl-C or SIGTERM raises :class:`RunInterrupted`.
@@ -374,6 +376,8 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
         def finished(name: str, result) -> None:
             outputs.write(name, *result)
             written.append(name)
+            if on_written is not None:
+                on_written(name)
             if bar is not None:
                 bar.console.log(name)
                 bar.advance(task)

@@ -1,15 +1,16 @@
 """The paper's Table 1 on our data: direct, GLAMR-style, SLAHMR-style and PACE on the same observations,
 and their runtime curve.
 
-    python benchmarks/methods.py DATASET --work DIR [--methods direct,glamr,slahmr,pace] [--sequences N]
-                                 [--workers N] [--noise paper] [--seed 0]
+    python benchmarks/methods.py DATASET --work DIR [--ledger FILE.json] [--methods direct,glamr,slahmr,pace]
+                                 [--sequences N] [--workers N] [--noise paper] [--seed 0]
     python benchmarks/methods.py --runtime [--methods pace,glamr,slahmr] [--frames 250 500 1000 2000]
                                  [--people 4] [--plot docs/img/runtime.png]
 
 With a DATASET: the observations of ``benchmarks/pace.py`` (``WORK/obs_NOISE``, perceived once and
 shared, so a work folder of that benchmark is reused as it is: its ``direct`` and ``pace`` folders are
 the rows here), each method run by the runner with its defaults into ``WORK/METHOD`` (a rerun resumes),
-every folder scored, and printed: our table, the paper's rows for the same methods, and the paper's
+each sequence scored into the ledger as it finishes (``--ledger``: benchmarks/ledger.py, shared with
+benchmarks/pace.py; a sequence another machine scored counts without being here), and printed: our table, the paper's rows for the same methods, and the paper's
 order checked (W-MPJPE and ATE-S: PACE best, SLAHMR second; GLAMR worst on ATE).
 
 With ``--runtime``: each method's wall time on fixture sequences (hcm.fixtures, simulated perception, no
@@ -49,19 +50,29 @@ def _options(name: str, *, variants: bool = True):
 
 
 def table(args: argparse.Namespace) -> None:
-    from baselines.runner import get_method, run_method
-    from evaluation.evaluate import evaluate
+    from ledger import Ledger, pooled, run_scored
+    from pace import ROWS, about, say_missing, scored_names
 
-    names, sub = perceived(args.dataset, args.work, noise=args.noise, seed=args.seed, sequences=args.sequences)
-    overall, seconds = {}, {}
+    local, sub = perceived(args.dataset, args.work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+    ledger = Ledger.open(args.ledger, args.dataset)
+    keys, seconds = {}, {}
     for m in args.methods:
         t0 = time.perf_counter()
-        run_method(get_method(m), sub, args.work / m, options=_options(m), seed=args.seed, progress=True,
-                   workers=args.workers)
+        # PACE's stage and ablation rows are scored too, so its records serve benchmarks/pace.py's table
+        rows = ({r: args.work / m if r == "stage4" else args.work / m / r for r in ROWS if r != "direct"}
+                if m == "pace" else {m: args.work / m})
+        keys[m] = run_scored(ledger, m, _options(m), row_folders=rows, names=local, dataset=args.dataset, obs=sub,
+                             work=args.work, noise=args.noise, seed=args.seed, workers=args.workers,
+                             about=about(args.dataset))
         seconds[m] = time.perf_counter() - t0
-        overall[m] = evaluate(args.work / m, args.dataset, n_bootstrap=200, seed=args.seed, strict=False).overall
-    print(f"\ndataset {args.dataset}: {len(names)} sequences; noise {args.noise}, seed {args.seed}; "
-          "each method at its defaults (docs/baselines.md, docs/pace.md)\n")
+    names = scored_names(ledger, list(keys.values()), args.sequences)
+    if not names:
+        raise SystemExit("methods.py: no sequence scored by every method")
+    say_missing(args, names)
+    overall = {m: pooled(ledger, keys[m], "stage4" if m == "pace" else m, names) for m in args.methods}
+    print(f"\ndataset {args.dataset}: {len(names)} sequences ({len(set(names) & set(local))} of them on this "
+          f"machine, the rest from the ledger {args.ledger}); noise {args.noise}, seed {args.seed}; each method "
+          "at its defaults (docs/baselines.md, docs/pace.md)\n")
     head = "| method | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS)
     print("ours:\n\n" + head)
     for m in args.methods:
@@ -72,7 +83,7 @@ def table(args: argparse.Namespace) -> None:
     print("\nthe paper's order:\n")
     for text, ok in order_checks(overall):
         print(f"- {text}: {ok}")
-    print("\nwall time of this run (resumed runs count only what was left): "
+    print("\nwall time of this run (only what the ledger and the work folder lacked): "
           + ", ".join(f"{m} {seconds[m]:.0f} s" for m in args.methods))
 
 
@@ -155,6 +166,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path, nargs="?")
     ap.add_argument("--work", type=Path, help="observations and predictions (kept; a rerun resumes)")
+    ap.add_argument("--ledger", type=Path, default=None, metavar="FILE.json",
+                    help="per-sequence scores kept across runs and machines (benchmarks/ledger.py)")
     ap.add_argument("--methods", default=None, help=f"comma-separated, among {','.join(METHODS)}")
     ap.add_argument("--noise", default="paper")
     ap.add_argument("--seed", type=int, default=0)

@@ -1,14 +1,18 @@
 """PACE against the direct baseline on one dataset, its ablation rows, and its runtime curve.
 
-    python benchmarks/pace.py DATASET --work DIR [--noise paper|zero] [--seed 0] [--steps 500] [--sequences N]
-                              [--workers N]
+    python benchmarks/pace.py DATASET --work DIR [--ledger FILE.json] [--noise paper|zero] [--seed 0]
+                              [--steps 500] [--sequences N] [--workers N]
     python benchmarks/pace.py --runtime [--frames 250 500 1000 2000] [--people 4] [--steps 500]
 
 With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
 ``hcm-baseline pace --stages 1,2,3,4 --variants`` → ``hcm-eval`` of every folder, printed as the paper's
 ablation table (our numbers), then PACE's change against direct beside the targets (``TARGETS`` below,
-the paper's own changes, quoted in docs/pace.md), and the stage-order checks. Everything under ``--work`` is kept and a rerun resumes (the runner skips the
-sequences already written), so a long run can be stopped and continued.
+the paper's own changes, quoted in docs/pace.md), and the stage-order checks. Each sequence is scored as
+it finishes into the ledger (``--ledger``, benchmarks/ledger.py; without it, in memory), and the tables
+pool the ledger's records: a sequence scored on another machine (from the same dataset config, code and
+options) counts without being here, so a long run can be made a few sequences at a time, on machines
+that keep nothing but the ledger (``hcm-generate --only`` makes just the sequences it still lacks).
+Everything under ``--work`` is kept too, and a rerun resumes.
 
 With ``--runtime``: PACE's wall time (all four stages) on fixture sequences (hcm.fixtures, simulated
 perception, no rendering) of each ``--frames`` length with ``--people`` people, in one process, and how it
@@ -19,11 +23,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ledger.py, however this file is loaded
 
 from evaluation.paper import COLUMNS, HCM_TABLE as PAPER, LABELS
 
@@ -39,13 +46,14 @@ def _fmt(v) -> str:
 
 def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: int | None) -> tuple[list[str], Path]:
     """The dataset perceived once into ``WORK/obs_NOISE`` (only the sequences not yet there) and a folder
-    of links to the first ``sequences`` of them, ``WORK/obs_NOISE_N``, which keeps the runner to them.
-    Returns the sequence names and that folder (shared by benchmarks/methods.py)."""
+    of links to those of index below ``sequences`` (all when ``None``), ``WORK/obs_NOISE_N``, which keeps
+    the runner to them. Returns the names of the sequences on this machine and that folder (shared by
+    benchmarks/methods.py)."""
     from baselines.perception.perceive import perceive_dataset
     from hcm.io.dataset import Dataset
 
     ds = Dataset(dataset)
-    names = ds.sequence_names[:sequences] if sequences else ds.sequence_names
+    names = [n for n in ds.sequence_names if sequences is None or in_first(n, sequences)]
     obs = work / f"obs_{noise}"
     todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
     if todo:
@@ -54,13 +62,51 @@ def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: in
 
         preset = PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else noise
         perceive_dataset(dataset, obs, noise=preset, seed=seed, sequences=todo)
-    sub = work / f"obs_{noise}_{len(names)}"
+    sub = work / f"obs_{noise}_{sequences or 'all'}"
     sub.mkdir(parents=True, exist_ok=True)
     for n in names:
         link = sub / n
         if not link.exists():
             link.symlink_to((obs / n).resolve(), target_is_directory=True)
     return names, sub
+
+
+def in_first(name: str, n: int) -> bool:
+    """Whether sequence ``name`` (``seq_00012``) is one of the first ``n`` of its dataset."""
+    return int(name.removeprefix("seq_")) < n
+
+
+def about(dataset: Path):
+    """What the tables say of a sequence (kept in the ledger: the sequence need not be here to be listed)."""
+    from hcm.io.dataset import Dataset
+
+    ds = Dataset(dataset)
+
+    def of(name: str) -> dict:
+        seq = ds.sequence(name, person_keys=("frames",))
+        path = float(np.linalg.norm(np.diff(seq.camera.centers, axis=0), axis=1).sum())
+        return {"camera": seq.meta["camera"]["heuristic"], "camera_path_m": round(path, 4),
+                "n_people": len(seq.people), "n_frames": seq.n_frames}
+    return of
+
+
+def scored_names(ledger, keys: list[str], n: int | None) -> list[str]:
+    """The sequences every method of ``keys`` has a record of (one table compares the same sequences)."""
+    names = set.intersection(*(set(ledger.names(k)) for k in keys))
+    return sorted(x for x in names if n is None or in_first(x, n))
+
+
+def say_missing(args: argparse.Namespace, names: list[str]) -> None:
+    """With ``--sequences N``: the sequences below N the table lacks, and the command that makes them."""
+    if args.sequences is None:
+        return
+    from generator.spec import sequence_name
+
+    missing = [i for i in range(args.sequences) if sequence_name(i) not in names]
+    if missing:
+        print(f"\n{len(missing)} of the first {args.sequences} sequences are neither in the ledger nor in "
+              f"{args.dataset}: make them with `hcm-generate ... --n {args.sequences} --only "
+              f"{','.join(map(str, missing))}` (the dataset's own flags) and rerun\n")
 
 
 def pace_options(steps: int, config: str | None, *, variants: bool = True):
@@ -75,33 +121,32 @@ def pace_options(steps: int, config: str | None, *, variants: bool = True):
 
 def accuracy(args: argparse.Namespace) -> None:
     from baselines.pace.config import merged
-    from baselines.runner import get_method, run_method
-    from evaluation.evaluate import evaluate
-    from hcm.io.dataset import Dataset
+    from ledger import Ledger, pooled, run_scored
 
     work: Path = args.work
-    ds = Dataset(args.dataset)
-    names, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+    local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+    ledger = Ledger.open(args.ledger, args.dataset)
+    common = dict(names=local, dataset=args.dataset, obs=sub, work=work, noise=args.noise, seed=args.seed,
+                  workers=args.workers, about=about(args.dataset))
     t0 = time.perf_counter()
-    run_method(get_method("direct"), sub, work / "direct", options=None, seed=args.seed, progress=True,
-               workers=args.workers)
+    kd = run_scored(ledger, "direct", None, row_folders={"direct": work / "direct"}, **common)
     opts = pace_options(args.steps, args.config)
-    run_method(get_method("pace"), sub, work / "pace", options=opts, seed=args.seed, progress=True,
-               workers=args.workers)
-    print(f"methods ran in {time.perf_counter() - t0:.0f} s (resumed runs count only what was left)")
-    folders = {"direct": work / "direct", "stage4": work / "pace"}
-    folders.update({r: work / "pace" / r for r in ROWS if r not in folders})
-    rows, results = {}, {}
-    for r, folder in folders.items():
-        results[r] = evaluate(folder, args.dataset, n_bootstrap=200, seed=args.seed, strict=False)
-        rows[r] = results[r].overall
-    frames = sum(ds.sequence(n, person_keys=("frames",)).n_frames for n in names)
-    print(f"\ndataset {args.dataset}: {len(names)} of {len(ds.sequence_names)} sequences, {frames} frames; "
-          f"noise {args.noise}, seed {args.seed}, {args.steps} steps a stage\n")
+    pace_rows = {r: work / "pace" if r == "stage4" else work / "pace" / r for r in ROWS if r != "direct"}
+    kp = run_scored(ledger, "pace", opts, row_folders=pace_rows, **common)
+    print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
+    names = scored_names(ledger, [kd, kp], args.sequences)
+    if not names:
+        raise SystemExit("pace.py: no sequence scored by both direct and PACE")
+    say_missing(args, names)
+    rows = {"direct": pooled(ledger, kd, "direct", names)}
+    rows.update({r: pooled(ledger, kp, r, names) for r in pace_rows})
+    info = {n: ledger.record(kp, n)["about"] for n in names}
+    frames = sum(info[n]["n_frames"] for n in names)
+    print(f"\ndataset {args.dataset}: {len(names)} sequences ({len(set(names) & set(local))} of them on this "
+          f"machine, the rest from the ledger {args.ledger}), {frames} frames; noise {args.noise}, seed "
+          f"{args.seed}, {args.steps} steps a stage\n")
     for n in names:  # what ATE-S (mm, no scale) is measured against
-        seq = ds.sequence(n, person_keys=("frames",))
-        path = float(np.linalg.norm(np.diff(seq.camera.centers, axis=0), axis=1).sum())
-        print(f"{n}: camera {seq.meta['camera']['heuristic']}, path {path:.2f} m, {len(seq.people)} people")
+        print(f"{n}: camera {info[n]['camera']}, path {info[n]['camera_path_m']:.2f} m, {info[n]['n_people']} people")
     print()
     print("| method | " + " | ".join(COLUMNS) + " |")
     print("|---|" + "---|" * len(COLUMNS))
@@ -126,7 +171,7 @@ def accuracy(args: argparse.Namespace) -> None:
         ok = change <= TARGETS[c] + (1e-9 if TARGETS[c] == 0 else 0)
         goal = "not worse" if TARGETS[c] == 0 else f"≤ {TARGETS[c]:+.0%}"
         print(f"| {c} | {d:.1f} | {p:.1f} | {change:+.1%} | {goal} | {paper:+.1%} | {'met' if ok else 'MISSED'} |")
-    per_sequence(results["direct"], results["stage4"])
+    per_sequence(ledger, kd, kp, names)
     s = {r: rows[r] for r in ROWS}
     # Under a plan whose stage 3 already frees and weighs everything stage 4 does (the camera-early plan),
     # "stages 3-4 at once" is stage 3 itself: its check compares stage 3 with stage 4 and tests nothing.
@@ -148,27 +193,24 @@ def accuracy(args: argparse.Namespace) -> None:
             print(f"- {text}: not a test under this plan (stages 3-4 at once free and weigh what stage 3 does)")
             continue
         print(f"- {text}: {'yes' if ok else 'NO'}")
-    if args.figures:  # the sequence whose camera moves most: the stages show there
-        figures(args, max(names, key=lambda n: float(np.linalg.norm(np.diff(
-            ds.sequence(n, person_keys=("frames",)).camera.centers, axis=0), axis=1).sum())))
+    here = [n for n in names if n in local]
+    if args.figures and here:  # the sequence here whose camera moves most: the stages show there
+        figures(args, max(here, key=lambda n: info[n]["camera_path_m"]))
 
 
-def per_sequence(direct, pace) -> None:
+def per_sequence(ledger, kd: str, kp: str, names: list[str]) -> None:
     """Every sequence's W-MPJPE, ATE and ATE-S for direct and PACE (stage 4): a pooled change can hide one
     sequence made worse."""
-    from evaluation.evaluate import pooled_means
+    from ledger import pooled
 
     cols = ("W-MPJPE", "ATE", "ATE-S")
-    by_name = {r.name: r for r in pace.sequences}
     print("\nper sequence, direct → PACE (stage 4):\n")
     print("| sequence | camera | " + " | ".join(cols) + " |")
     print("|---|---|" + "---|" * len(cols))
-    for d in direct.sequences:
-        if d.name not in by_name:
-            continue
-        a, b = pooled_means([d]), pooled_means([by_name[d.name]])
+    for n in names:
+        a, b = pooled(ledger, kd, "direct", [n]), pooled(ledger, kp, "stage4", [n])
         cells = [f"{_fmt(a.get(c))} → {_fmt(b.get(c))}" for c in cols]
-        print(f"| {d.name} | {d.meta.get('camera', {}).get('heuristic', '?')} | " + " | ".join(cells) + " |")
+        print(f"| {n} | {ledger.record(kp, n)['about'].get('camera', '?')} | " + " | ".join(cells) + " |")
 
 
 def figures(args: argparse.Namespace, name: str) -> None:
@@ -289,6 +331,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path, nargs="?")
     ap.add_argument("--work", type=Path, help="observations and predictions (kept; a rerun resumes)")
+    ap.add_argument("--ledger", type=Path, default=None, metavar="FILE.json",
+                    help="per-sequence scores kept across runs and machines (benchmarks/ledgers/; docs/pace.md)")
     ap.add_argument("--noise", default="paper", help="low, paper, high, or zero (perfect detections, a drift-free "
                                                      "SLAM with its unknown scale: a diagnosis)")
     ap.add_argument("--seed", type=int, default=0)

@@ -873,6 +873,8 @@ def generate_cases() -> list[Case]:
          {"prepare": (write_text("mine/bad.npz", "not a motion"),)}),
         ("--workers 0", tiny("--workers 0"), "--workers"),
         ("--shard 2/2", tiny("--shard 2/2"), "--shard"),
+        ("--only an index not below --n", tiny("--n 2 --only 2"), "--only"),
+        ("--only not a list", tiny("--only first"), "--only"),
         ("--samples 0", tiny("--samples 0"), "--samples"),
         ("--seed -1", tiny("--seed -1"), "--seed"),
         ("--quality best", tiny("--quality best"), "--quality"),

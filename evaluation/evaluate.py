@@ -135,14 +135,20 @@ def evaluate_sequence(gt: SequenceGT, pred: SequencePrediction, *, chunk: int = 
     return result
 
 
-def pooled_means(results: Sequence[SequenceResult]) -> dict[str, float | None]:
-    """Pooled mean of every metric over sequences; ``None`` where no item exists."""
+def pooled_from_sums(sums_counts: Iterable[dict[str, tuple[float, int]]]) -> dict[str, float | None]:
+    """Pooled mean of every metric from per-sequence ``(sum, count)`` pairs (:meth:`SequenceResult.sums_counts`,
+    or a benchmark ledger's copy of them); ``None`` where no item exists."""
     totals = {m: [0.0, 0] for m in ALL_METRICS}
-    for r in results:
-        for m, (s, n) in r.sums_counts().items():
+    for sc in sums_counts:
+        for m, (s, n) in sc.items():
             totals[m][0] += s
             totals[m][1] += n
     return {m: (s / n if n else None) for m, (s, n) in totals.items()}
+
+
+def pooled_means(results: Sequence[SequenceResult]) -> dict[str, float | None]:
+    """Pooled mean of every metric over sequences; ``None`` where no item exists."""
+    return pooled_from_sums(r.sums_counts() for r in results)
 
 
 def bootstrap_ci(results: Sequence[SequenceResult], *, rng: np.random.Generator, n_resamples: int = 1000,

@@ -2,7 +2,7 @@
 
     hcm-generate --n 25 --out DIR [--seed 0] [--frames 300] [--resolution 1280x720]
                  [--quality auto|final|preview] [--camera random|dolly_zoom|…] [--people 1-8]
-                 [--motions builtin|PATH] [--workers N] [--shard K/N]
+                 [--motions builtin|PATH] [--workers N] [--shard K/N] [--only 0,3,9-24]
     hcm-generate --from-spec DIR/seq_00003/spec.json --out OTHER [--quality …]
 
 Exit status: 0 done, 1 some sequences failed, 2 bad input, 130 interrupted (rerun to finish).
@@ -44,6 +44,25 @@ def _shard(text: str) -> tuple[int, int]:
     return k, n
 
 
+def _only(text: str | None, n: int) -> tuple[int, ...] | None:
+    """``--only 0,3,9-24`` → the sorted indices (each below ``n``); ``None`` when not given."""
+    if text is None:
+        return None
+    bad = f"--only: expected sequence indices below --n {n} as a comma-separated list of I or LO-HI " \
+          f"(e.g. 0,3,9-24), got {text!r}"
+    out: set[int] = set()
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            a, b = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise HCMInputError(bad) from None
+        if not 0 <= a <= b < n:
+            raise HCMInputError(bad)
+        out.update(range(a, b + 1))
+    return tuple(sorted(out))
+
+
 def parser() -> argparse.ArgumentParser:
     from generator.cameras import CAMERA_CHOICES
     from generator.scenes import SCENE_FAMILIES
@@ -66,6 +85,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--motions", default="builtin", help="builtin (procedural library) or a folder of motion .npz")
     ap.add_argument("--workers", type=int, default=1, help="Blender processes at once (default 1)")
     ap.add_argument("--shard", default="0/1", help="K/N: make only sequences with index %% N == K (default 0/1)")
+    ap.add_argument("--only", default=None, metavar="I,LO-HI",
+                    help="make only these sequence indices (e.g. 0,3,9-24), each below --n; with --shard, "
+                         "those of this shard")
     ap.add_argument("--no-usd", action="store_true", help="skip scene.usdc (it is large: the bodies' point caches)")
     ap.add_argument("--from-spec", help="render exactly the sequence a spec.json describes (its user scene and "
                     "motion files are looked for beside it, then in the folders of HCM_ASSET_PATH)")
@@ -80,13 +102,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         width, height = _resolution(args.resolution)
+        if args.from_spec and args.only is not None:
+            raise HCMInputError("--only: not with --from-spec (a spec is one sequence)")
+        if not args.from_spec and args.n < 1:
+            raise HCMInputError(f"--n: expected a number of sequences >= 1, got {args.n}")
         opts = GenerateOptions(quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
                                workers=args.workers, shard=_shard(args.shard), usd=not args.no_usd,
-                               progress=not args.quiet)
+                               progress=not args.quiet, only=_only(args.only, args.n))
         if args.from_spec:
             return generate_from_spec(Path(args.from_spec), Path(args.out), opts)
-        if args.n < 1:
-            raise HCMInputError(f"--n: expected a number of sequences >= 1, got {args.n}")
         config = GeneratorConfig(seed=args.seed, n_frames=args.frames, fps=args.fps, width=width, height=height,
                                  camera=args.camera, people=_range(args.people), motions=args.motions,
                                  scenes=tuple(s.strip() for s in args.scenes.split(",") if s.strip()),

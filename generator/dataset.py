@@ -6,6 +6,7 @@
 Every sequence is a pure function of ``(config, index)`` (docs/generator.md), so
 
 - ``shard=(K, N)`` makes the sequences whose index is ``K`` modulo ``N`` (several machines, one folder);
+- ``only`` makes just the listed indices (the sequences a benchmark's ledger has not scored yet);
 - a rerun skips complete sequences, redoes broken ones and removes what a killed run left half done;
 - each sequence runs in a fresh worker process (``spawn``; one Blender per sequence, nothing leaks
   between sequences); ``workers`` of them at once.
@@ -44,6 +45,8 @@ class GenerateOptions:
     shard: tuple[int, int] = (0, 1)
     usd: bool = True
     progress: bool = True
+    #: only these sequence indices (with ``shard``: those of this shard); ``None``: all of ``0 … n-1``
+    only: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.workers, int) or not 1 <= self.workers <= 64:
@@ -185,14 +188,15 @@ def _clean_leftovers(out: Path, names: set[str]) -> None:
 
 
 def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: GenerateOptions) -> int:
-    """Make sequences ``0 … n-1`` (this shard's) into ``out``; returns the exit status."""
+    """Make sequences ``0 … n-1`` (this shard's, and of those ``options.only``'s) into ``out``; returns the
+    exit status."""
     check_out_folder(out, "the dataset")
     if config.motions != "builtin":
         motion_source(config)  # reads the folder: no usable motion, or a broken file, is told before a worker starts
     out.mkdir(parents=True, exist_ok=True)
     _check_config(out, config)
     k, shards = options.shard
-    mine = [i for i in range(n) if i % shards == k]
+    mine = [i for i in range(n) if i % shards == k and (options.only is None or i in options.only)]
     todo = []
     for i in mine:
         seq = out / sequence_name(i)

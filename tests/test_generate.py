@@ -114,6 +114,23 @@ def test_same_seed_gives_identical_ground_truth_and_from_spec_rerenders_it(datas
         assert (other / "seq_00000" / f).read_bytes() == (dataset / "seq_00000" / f).read_bytes(), f
 
 
+def test_only_makes_just_those_indices_with_the_same_ground_truth(dataset, tmp_path):
+    part = tmp_path / "part"
+    r = generate(part, "--n", "3", "--seed", "0", "--only", "2")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert sorted(p.name for p in part.iterdir() if p.name.startswith("seq_")) == ["seq_00002"]
+    for f in ("camera.npz", "people.npz", "spec.json", "masks/000005.png"):
+        assert (part / "seq_00002" / f).read_bytes() == (dataset / "seq_00002" / f).read_bytes(), f
+    assert Dataset(part).sequence_names == ["seq_00002"]
+
+
+@pytest.mark.parametrize("only", ["3", "1-0", "a", "0,,1", "-1"])
+def test_only_outside_the_dataset_exits_2(tmp_path, only):
+    r = generate(tmp_path / "x", "--n", "3", "--only", only)
+    assert r.returncode == 2 and r.stderr.strip().startswith("hcm-generate: --only:"), r.stderr
+    assert not (tmp_path / "x").exists()
+
+
 def test_killed_run_resumes_to_a_complete_valid_dataset(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "generator.cli", "--out", str(out), *TINY, "--n", "3", "--seed", "1"]

@@ -1,0 +1,194 @@
+"""``benchmarks/ledger.py``: per-sequence scores kept across machines (docs/pace.md, "The ledger"). The
+pooled figures must equal hcm-eval's to the last digit; a record counts only for the inputs, options and
+code that made it."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hcm.errors import FormatError
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def bench():
+    ledger, pace = _load("ledger"), _load("pace")
+    yield ledger, pace
+    for name in ("ledger", "pace"):
+        sys.modules.pop(name, None)
+
+
+@pytest.fixture(scope="module")
+def gt(tmp_path_factory) -> Path:
+    from hcm.fixtures import make_dataset
+
+    root = tmp_path_factory.mktemp("ledger") / "gt"
+    make_dataset(root, np.random.default_rng(0), n_sequences=2, n_frames=40, n_people=1, width=320, height=180,
+                 heuristics=("arc",))
+    return root
+
+
+def _args(pace, gt: Path, work: Path, ledger: Path, **kw):
+    ap_defaults = dict(dataset=gt, work=work, ledger=ledger, noise="paper", seed=0, steps=2, sequences=None,
+                       workers=1, config=None, figures=None, runtime=False)
+    ap_defaults.update(kw)
+    import argparse
+
+    return argparse.Namespace(**ap_defaults)
+
+
+def _without(gt: Path, name: str, out: Path) -> Path:
+    """A copy of the dataset lacking one sequence (as `hcm-generate --only` makes a part of it)."""
+    shutil.copytree(gt, out)
+    shutil.rmtree(out / name)
+    index = json.loads((out / "index.json").read_text())
+    index["sequences"] = [s for s in index["sequences"] if s["name"] != name]
+    (out / "index.json").write_text(json.dumps(index))
+    return out
+
+
+def _table(printed: str) -> list[str]:
+    return [line for line in printed.splitlines() if line.startswith("| ")]
+
+
+@pytest.fixture(scope="module")
+def first_run(bench, gt, tmp_path_factory):
+    """pace.py once on both sequences, with a ledger file."""
+    _, pace = bench
+    tmp = tmp_path_factory.mktemp("run1")
+    args = _args(pace, gt, tmp / "work", tmp / "ledger.json")
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        pace.accuracy(args)
+    return args, out.getvalue()
+
+
+def test_pooled_ledger_figures_are_hcm_evals_to_the_digit(bench, gt, first_run):
+    from evaluation.evaluate import evaluate
+
+    ledger_mod, pace = bench
+    args, _ = first_run
+    ledger = ledger_mod.Ledger.open(args.ledger, gt)
+    (kp,) = [k for k in ledger.data["methods"] if k.startswith("pace ")]
+    (kd,) = [k for k in ledger.data["methods"] if k.startswith("direct ")]
+    names = ["seq_00000", "seq_00001"]
+    assert ledger_mod.pooled(ledger, kd, "direct", names) == evaluate(args.work / "direct", gt, n_bootstrap=1).overall
+    for row in ("stage1", "stage2", "stage3", "stages_2-4", "stage4_no_pcl"):
+        assert ledger_mod.pooled(ledger, kp, row, names) == evaluate(args.work / "pace" / row, gt, n_bootstrap=1).overall
+    assert ledger_mod.pooled(ledger, kp, "stage4", names) == evaluate(args.work / "pace", gt, n_bootstrap=1).overall
+    rec = ledger.record(kp, "seq_00001")
+    assert rec["about"]["camera"] == "arc" and rec["about"]["n_frames"] == 40
+    assert set(rec["inputs"]["gt"]) == {"camera.npz", "people.npz"} and "tracks.npz" in rec["inputs"]["obs"]
+
+
+def test_a_machine_without_a_sequence_takes_its_record_and_runs_nothing(bench, gt, first_run, tmp_path, capsys):
+    _, pace = bench
+    args, printed = first_run
+    part = _without(gt, "seq_00001", tmp_path / "part")
+    pace.accuracy(_args(pace, part, tmp_path / "work", args.ledger, sequences=3))
+    again = capsys.readouterr().out
+    assert "pace: 1 of 1 sequences from the ledger, 0 scored from" in again and "0 to run" in again
+    assert not list((tmp_path / "work" / "pace").glob("seq_*.npz"))  # nothing was run here
+    assert _table(again) == _table(printed)  # the same 2-sequence table, one of them from the ledger
+    assert "--n 3 --only 2" in again  # the sequence below --sequences that nobody has
+
+
+def test_changed_observations_are_run_again(bench, gt, first_run, tmp_path, capsys):
+    from baselines.perception.perceive import perceive_dataset
+
+    ledger_mod, pace = bench
+    args, _ = first_run
+    ledger_file = tmp_path / "ledger.json"
+    shutil.copy(args.ledger, ledger_file)
+    work = tmp_path / "work"
+    perceive_dataset(gt, work / "obs_paper", noise="paper", seed=7, sequences=["seq_00000"])  # other detections
+    pace.accuracy(_args(pace, gt, work, ledger_file))
+    out = capsys.readouterr().out
+    assert "pace on seq_00000: its record was made from other inputs; running it again" in out
+    assert "pace: 1 of 2 sequences from the ledger" in out
+    old, new = (ledger_mod.Ledger.open(f, gt) for f in (args.ledger, ledger_file))
+    (kp,) = [k for k in new.data["methods"] if k.startswith("pace ")]
+    assert new.record(kp, "seq_00001") == old.record(kp, "seq_00001")
+    assert new.record(kp, "seq_00000")["inputs"]["obs"] != old.record(kp, "seq_00000")["inputs"]["obs"]
+    assert new.record(kp, "seq_00000")["rows"] != old.record(kp, "seq_00000")["rows"]
+
+
+def _entry(sha: str, files: dict[str, str]) -> dict:
+    return {"method": "direct", "options": {}, "noise": "paper", "seed": 0,
+            "code": {"sha256": sha, "files": files, "packages": {"torch": "2.13.0"}}}
+
+
+def test_other_code_drops_the_records_and_names_the_changed_files(bench, gt, tmp_path):
+    ledger_mod, _ = bench
+    path = tmp_path / "l.json"
+    a = ledger_mod.Ledger.open(path, gt)
+    assert a.use("k", _entry("1", {"x.py": "a", "y.py": "b"})) == []
+    a.put("k", "seq_00000", {"inputs": {}, "rows": {}})
+    b = ledger_mod.Ledger.open(path, gt)  # a second writer: it must not lose the first one's record
+    b.put("k", "seq_00001", {"inputs": {}, "rows": {}})
+    assert ledger_mod.Ledger.open(path, gt).names("k") == ["seq_00000", "seq_00001"]
+    assert b.use("k", _entry("1", {"x.py": "a", "y.py": "b"})) == [] and b.names("k") == ["seq_00000", "seq_00001"]
+    assert b.use("k", _entry("2", {"x.py": "a", "y.py": "c"})) == ["y.py"]
+    assert ledger_mod.Ledger.open(path, gt).names("k") == []
+
+
+def test_a_ledger_of_another_dataset_or_a_broken_one_is_refused(bench, gt, tmp_path):
+    ledger_mod, _ = bench
+    path = tmp_path / "l.json"
+    ledger_mod.Ledger.open(path, gt).use("k", _entry("1", {}))
+    data = json.loads(path.read_text())
+    data["dataset"]["config"] = {"n_sequences": 99}
+    path.write_text(json.dumps(data))
+    with pytest.raises(FormatError, match=r"l\.json.*'dataset'.*another dataset"):
+        ledger_mod.Ledger.open(path, gt)
+    path.write_text("{")
+    with pytest.raises(FormatError, match=r"l\.json.*valid JSON"):
+        ledger_mod.Ledger.open(path, gt)
+
+
+def test_predictions_of_other_options_in_the_work_folder_are_set_aside(bench, gt, tmp_path):
+    ledger_mod, pace = bench
+    local, sub = pace.perceived(gt, tmp_path, noise="paper", seed=0, sequences=None)
+    ledger = ledger_mod.Ledger.open(None, gt)
+    (tmp_path / "direct").mkdir()
+    (tmp_path / "direct" / "seq_00000.npz").write_bytes(b"made by something else")
+    (tmp_path / "direct" / ".ledger.json").write_text('{"key": "other", "code": "x"}')
+    key = ledger_mod.run_scored(ledger, "direct", None, row_folders={"direct": tmp_path / "direct"}, names=local,
+                                dataset=gt, obs=sub, work=tmp_path, noise="paper", seed=0, workers=1)
+    (aside,) = tmp_path.glob("direct.other-*")
+    assert (aside / "seq_00000.npz").read_bytes() == b"made by something else"
+    assert ledger.names(key) == local and (tmp_path / "direct" / "seq_00000.npz").stat().st_size > 100
+
+
+def test_the_code_fingerprint_covers_the_method_the_prior_and_the_evaluator_only(bench):
+    ledger_mod, _ = bench
+    fp = ledger_mod.code_fingerprint("pace")
+    files = set(fp["files"])
+    assert {"baselines/pace/losses.py", "baselines/pace/method.py", "evaluation/evaluate.py",
+            "evaluation/metrics.py", "baselines/perception/slam_sim.py"} <= files
+    assert any(f.startswith("baselines/prior/weights/") for f in files)
+    # loaded when PACE runs, not when it is imported
+    assert {"hcm/body/anny_backend.py", "baselines/prior/translation.py"} <= files
+    assert not any(f.startswith(("generator/", ".venv", "tests/", "baselines/glamr", "evaluation/leaderboard"))
+                   for f in files)
+    assert fp["packages"]["torch"] and len(fp["sha256"]) == 64
+    assert ledger_mod.code_fingerprint("pace") == fp  # the same tree, the same fingerprint
