@@ -250,8 +250,11 @@ def _check_files(seq_dir: Path, seq: SequenceGT, frames: np.ndarray, failures: l
 
     W, H, T = seq.meta["width"], seq.meta["height"], seq.n_frames
     problems = 0
-    # docs/formats.md: the RGB frames may be one rgb.mp4 instead of PNGs.
-    rgb_video = (seq_dir / "rgb.mp4").is_file()
+    from generator.pipeline import has_rgb
+
+    # docs/formats.md: the RGB frames may be one rgb.mp4 instead of PNGs, or absent (``--no-rgb``, said in
+    # meta.json): then only depth and masks are checked.
+    rgb_video = (seq_dir / "rgb.mp4").is_file() or not has_rgb(seq.meta)
     for kind in (DEPTH_DIR, MASK_DIR) if rgb_video else (RGB_DIR, DEPTH_DIR, MASK_DIR):
         missing = [t for t in range(T) if not frame_path(seq_dir, kind, t).is_file()]
         if missing:

@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator.pipeline import GENERATOR_VERSION, generate_sequence, is_complete
+from generator.pipeline import GENERATOR_VERSION, generate_sequence, has_rgb, is_complete
 from generator.spec import (CONTENT_FIELDS, GeneratorConfig, make_spec, motion_source, read_spec, sequence_name,
                             spec_assets)
 from hcm.errors import FormatError, HCMInputError
@@ -44,6 +44,8 @@ class GenerateOptions:
     workers: int = 1
     shard: tuple[int, int] = (0, 1)
     usd: bool = True
+    #: False: no RGB frames (ground truth, masks and depth only; the same ground truth bytes)
+    rgb: bool = True
     progress: bool = True
     #: only these sequence indices (with ``shard``: those of this shard); ``None``: all of ``0 … n-1``
     only: tuple[int, ...] | None = None
@@ -94,7 +96,7 @@ def _worker(task: dict, events) -> dict:
         events.put((name, i))
 
     res = generate_sequence(spec, task["out"], quality=task["quality"], samples=task["samples"],
-                            denoise=task["denoise"], usd=task["usd"], on_frame=on_frame)
+                            denoise=task["denoise"], usd=task["usd"], rgb=task.get("rgb", True), on_frame=on_frame)
     return {"name": name, "timings": res.timings}
 
 
@@ -178,6 +180,15 @@ def _check_quality(out: Path, quality: str) -> None:
                                 f"--quality {was} or use another --out")
 
 
+def _check_rgb(out: Path, rgb: bool) -> None:
+    """A dataset has RGB frames in every sequence or in none (``--no-rgb``): the complete sequences already
+    in ``out`` must agree."""
+    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
+        if is_complete(seq) and has_rgb(load_json(seq / "meta.json")) != rgb:
+            raise HCMInputError(f"{out}: holds sequences {'without' if rgb else 'with'} RGB frames ({seq.name}); "
+                                f"rerun {'with' if not rgb else 'without'} --no-rgb or use another --out")
+
+
 def _clean_leftovers(out: Path, names: set[str]) -> None:
     """Remove what killed runs left of ``names`` (temporary and trash folders)."""
     for p in out.iterdir():
@@ -208,13 +219,15 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
     quality = resolve_quality(options.quality)
     if todo:
         _check_quality(out, quality)
+        _check_rgb(out, options.rgb)
     _clean_leftovers(out, {sequence_name(i) for i in todo})
     done_before = len(mine) - len(todo)
     print(f"hcm-generate: {len(todo)} sequences to make in {out}"
           + (f" ({done_before} already complete)" if done_before else "") + f", quality {quality}, "
           f"{config.width}x{config.height}, {config.n_frames} frames, {options.workers} worker(s)")
     tasks = [{"config": config.to_dict(), "index": i, "out": str(out), "quality": quality,
-              "samples": options.samples, "denoise": options.denoise, "usd": options.usd} for i in todo]
+              "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
+             for i in todo]
     start = time.perf_counter()
     errors = _run(tasks, config.n_frames, options) if tasks else []
     write_dataset_files(out, config)
@@ -233,7 +246,7 @@ def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> 
     out.mkdir(parents=True, exist_ok=True)
     quality = resolve_quality(options.quality)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
-            "samples": options.samples, "denoise": options.denoise, "usd": options.usd}
+            "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
     errors = _run([task], spec.n_frames, options)
     for e in errors:
         print(f"hcm-generate: failed: {e}", file=sys.stderr)

@@ -55,6 +55,8 @@ def datasheet_text(out: Path, config, metas: list[dict]) -> str:
         f"{q[0]:.2f}, {q[1]:.2f}, {q[2]:.2f}; frames with the person entirely hidden or out of view: "
         f"{float(np.mean(vis_all == 0)) if len(vis_all) else 0:.1%}",
         f"- render quality: {', '.join(f'{k} ({v})' for k, v in Counter(m['quality'] for m in metas).items())}",
+        *([] if all(m.get("rgb", True) is not False for m in metas) else
+          ["- RGB frames: none (made with `--no-rgb`: ground truth, masks and depth only)"]),
         "", *_table(Counter(m["camera"]["heuristic"] for m in metas), "camera heuristic"),
         "", *_table(Counter(m["scene_family"] for m in metas), "scene family"),
         "", *_table(Counter(len(m["people"]) for m in metas), "people"),
@@ -86,7 +88,8 @@ def datasheet_text(out: Path, config, metas: list[dict]) -> str:
 def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width: int = 320,
                   frames_per_sequence: int = 1, max_sequences: int = 24, outline: bool = True) -> np.ndarray:
     """A grid ``(H, W, 3)`` uint8 of frames from the sequences (middle frame, or several evenly spread),
-    each person's mask outline drawn in a colour of its own, so misaligned ground truth shows."""
+    each person's mask outline drawn in a colour of its own, so misaligned ground truth shows. Sequences
+    without RGB frames (``--no-rgb``) show their instance masks instead."""
     from PIL import Image, ImageDraw
 
     tiles = []
@@ -95,7 +98,11 @@ def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width:
         picks = np.linspace(0, T - 1, frames_per_sequence + 2)[1:-1].round().astype(int)
         for f in picks:
             seq = out / m["name"]
-            rgb = read_rgb_png(frame_path(seq, RGB_DIR, int(f)))
+            if m.get("rgb", True) is not False:
+                rgb = read_rgb_png(frame_path(seq, RGB_DIR, int(f)))
+            else:  # made with --no-rgb: the instance mask in grey levels stands in for the frame
+                ids = read_mask_png(frame_path(seq, "masks", int(f))).astype(np.int32)
+                rgb = np.repeat(np.where(ids > 0, 90 + 25 * (ids % 7), 40).astype(np.uint8)[..., None], 3, axis=2)
             if outline:
                 ids = read_mask_png(frame_path(seq, "masks", int(f))).astype(np.int32)
                 edge = np.zeros(ids.shape, bool)

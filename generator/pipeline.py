@@ -120,9 +120,10 @@ class _Frames:
         return self.read(frame_path(self.seq_dir, self.kind, i))
 
 
-def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str) -> dict:
-    """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready."""
-    return {
+def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True) -> dict:
+    """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready. ``"rgb":
+    false`` only in a sequence made without RGB frames (``--no-rgb``); otherwise the key is absent."""
+    return ({} if rgb else {"rgb": False}) | {
         "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
         "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
         "camera": spec.camera, "camera_target": int(spec.camera_target), "fps": float(spec.fps),
@@ -134,14 +135,20 @@ def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str)
     }
 
 
+def has_rgb(meta: dict) -> bool:
+    """Whether a sequence's ``meta.json`` says it has RGB frames (all do but those of ``--no-rgb``)."""
+    return meta.get("rgb", True) is not False
+
+
 def tmp_dir_for(out_root: Path, name: str) -> Path:
     return out_root / f".tmp-{name}-{os.getpid()}"
 
 
 def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str = "preview", samples: int = 16,
-                      denoise: bool = True, usd: bool = True, on_frame: Callable[[int], None] | None = None,
-                      ) -> SequenceResult:
-    """Render ``spec`` and write its complete folder ``out_root/<spec.name>`` (replacing a broken one)."""
+                      denoise: bool = True, usd: bool = True, rgb: bool = True,
+                      on_frame: Callable[[int], None] | None = None) -> SequenceResult:
+    """Render ``spec`` and write its complete folder ``out_root/<spec.name>`` (replacing a broken one);
+    ``rgb=False`` skips the RGB pass (the ground truth, masks and depth are the same bytes)."""
     from generator.render.blender import render
 
     out_root = Path(out_root)
@@ -164,14 +171,14 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     tmp.mkdir()
     job = build_render_job(content, bodies, quality=quality, samples=samples, denoise=denoise)
     lap("render_job")
-    result = render(job, tmp, on_frame=on_frame)
+    result = render(job, tmp, on_frame=on_frame, rgb=rgb)
     timings["render_calls"] = float(result.render_seconds)
     timings.update(rgb_pass=float(result.rgb_seconds), id_pass=float(result.id_seconds),
                    solo_passes=float(result.solo_seconds))
     lap("render")
     people = sequence_ground_truth(bodies, content.camera, _Frames(tmp, MASK_DIR), _Frames(tmp, DEPTH_DIR),
                                    result.unoccluded_pixels, width=spec.width, height=spec.height)
-    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality), content.camera, people)
+    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb), content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)
     # The scene the queries of perception and hcm-check read, without generator.spec or a user's file.
@@ -182,7 +189,7 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
         lap("usd")
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
-                                                     "timings_s": timings}, indent=1) + "\n")
+                                                     "rgb": rgb, "timings_s": timings}, indent=1) + "\n")
     final = out_root / spec.name
     if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic
         trash = out_root / f".trash-{spec.name}-{os.getpid()}"
@@ -215,5 +222,6 @@ def is_complete(seq_dir: Path, n_frames: int | None = None) -> bool:
         return False
     if n_frames is not None and T != n_frames:
         return False
+    kinds = (RGB_DIR, MASK_DIR, DEPTH_DIR) if has_rgb(meta) else (MASK_DIR, DEPTH_DIR)
     return all(frame_path(seq_dir, kind, T - 1).is_file() and len(list((seq_dir / kind).iterdir())) == T
-               for kind in (RGB_DIR, MASK_DIR, DEPTH_DIR))
+               for kind in kinds)

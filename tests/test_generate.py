@@ -3,6 +3,7 @@ independent pixel checks of the ground truth against Blender's masks and depth."
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -122,6 +123,26 @@ def test_only_makes_just_those_indices_with_the_same_ground_truth(dataset, tmp_p
     for f in ("camera.npz", "people.npz", "spec.json", "masks/000005.png"):
         assert (part / "seq_00002" / f).read_bytes() == (dataset / "seq_00002" / f).read_bytes(), f
     assert Dataset(part).sequence_names == ["seq_00002"]
+
+
+def test_no_rgb_writes_the_same_ground_truth_without_frames_and_passes_hcm_check(dataset, tmp_path):
+    labels = tmp_path / "labels"
+    r = generate(labels, "--n", "2", "--seed", "0", "--only", "1", "--no-rgb")
+    assert r.returncode == 0, r.stderr[-3000:]
+    seq, ref = labels / "seq_00001", dataset / "seq_00001"
+    assert not (seq / "rgb").exists()
+    for f in ("camera.npz", "people.npz", "spec.json", "masks/000005.png"):
+        assert (seq / f).read_bytes() == (ref / f).read_bytes(), f
+    assert np.array_equal(read_depth_exr(frame_path(seq, "depth", 5)), read_depth_exr(frame_path(ref, "depth", 5)))
+    meta, ref_meta = (json.loads((d / "meta.json").read_text()) for d in (seq, ref))
+    assert meta.pop("rgb") is False and meta == ref_meta and "rgb" not in ref_meta
+    report = check_dataset(labels)
+    assert report.ok, "\n".join(report.failures[:20])
+    assert "RGB frames: none" in (labels / "DATASHEET.md").read_text() and (labels / "contact_sheet.png").is_file()
+    # one dataset, one kind: sequences with RGB are not added to it
+    r = generate(labels, "--n", "2", "--seed", "0", "--only", "0")
+    assert r.returncode == 2 and "--no-rgb" in r.stderr and "seq_00001" in r.stderr, r.stderr
+    assert not (labels / "seq_00000").exists()
 
 
 @pytest.mark.parametrize("only", ["3", "1-0", "a", "0,,1", "-1"])

@@ -420,9 +420,10 @@ def _timed_render(bpy) -> float:  # pragma: no cover - bpy
     return time.perf_counter() - t0
 
 
-def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bool = True) -> RenderResult:  # pragma: no cover
-    """Render every frame into ``out_dir``: ``rgb/%06d.png``, ``depth/%06d.exr`` (planar depth,
-    ``inf`` = no hit), ``masks/%06d.png`` (uint16 instance ids), through ``hcm.io.frames``.
+def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bool = True,
+           rgb: bool = True) -> RenderResult:  # pragma: no cover
+    """Render every frame into ``out_dir``: ``rgb/%06d.png`` (not with ``rgb=False``), ``depth/%06d.exr``
+    (planar depth, ``inf`` = no hit), ``masks/%06d.png`` (uint16 instance ids), through ``hcm.io.frames``.
     ``on_frame(i)`` is called after each frame. Call once per process (Blender keeps global state);
     the scene is rebuilt from factory settings."""
     import bpy
@@ -430,7 +431,7 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bo
     t_start = time.perf_counter()
     job.validate()
     out_dir = Path(out_dir)
-    for sub in (RGB_DIR, DEPTH_DIR, MASK_DIR):
+    for sub in (RGB_DIR, DEPTH_DIR, MASK_DIR) if rgb else (DEPTH_DIR, MASK_DIR):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
     scene, objects = _build_scene(job)
     device, denoise = _setup_cycles(scene, job) if job.quality == "final" else ("CPU", False)
@@ -450,10 +451,11 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bo
             if m.animated:
                 obj.data.vertices.foreach_set("co", np.asarray(m.vertices[i], dtype=np.float32).ravel())
                 obj.data.update()
-        _set_rgb_mode(scene, objects, job)
-        scene.render.filepath = str(rgb_tmp)
-        t_rgb += _timed_render(bpy)
-        os.replace(rgb_tmp, frame_path(out_dir, RGB_DIR, i))
+        if rgb:
+            _set_rgb_mode(scene, objects, job)
+            scene.render.filepath = str(rgb_tmp)
+            t_rgb += _timed_render(bpy)
+            os.replace(rgb_tmp, frame_path(out_dir, RGB_DIR, i))
         _set_id_mode(scene, objects, job)
         scene.render.filepath = str(tmp)
         t_id += _timed_render(bpy)
