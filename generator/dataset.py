@@ -57,6 +57,36 @@ class GenerateOptions:
             raise HCMInputError(f"--quality: expected auto, final or preview, got {self.quality!r}")
 
 
+def anny_cache_ready() -> bool:
+    """Whether Anny's cache (``ANNY_CACHE_DIR``, default ``~/.cache/anny``) holds the model data its first
+    instantiation builds (the three builders' files of the current data version)."""
+    from anny.models.model_data import CURRENT_DATA_VERSION
+    from anny.paths import get_anny_cache_path
+
+    folder = Path(get_anny_cache_path()) / f"v{CURRENT_DATA_VERSION}"
+    return all(any(folder.glob(f"{builder}_*.safetensors"))
+               for builder in ("load_data", "build_model_data", "build_compact_model_data"))
+
+
+def warm_body_cache(body_model: str, *, say=print, build=None) -> bool:
+    """Build Anny's cache once in this process when it is missing, before the workers start: each worker
+    would otherwise build it at the same time (about a minute each on a new machine). ``build`` (default:
+    instantiate the body model) is for tests. Returns whether it was built here."""
+    if body_model != "anny" or anny_cache_ready():
+        return False
+    from anny.paths import get_anny_cache_path
+
+    say(f"hcm-generate: building Anny's cache in {get_anny_cache_path()} once, before the workers start "
+        "(about a minute on a new machine)")
+    if build is None:
+        from hcm.body import get_body_model
+
+        get_body_model(body_model)
+    else:
+        build()
+    return True
+
+
 def resolve_quality(quality: str, *, say=print) -> str:
     """``auto`` → ``final`` where Blender (Cycles) finds a GPU, else ``preview``; says which."""
     if quality != "auto":
@@ -220,6 +250,7 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
     if todo:
         _check_quality(out, quality)
         _check_rgb(out, options.rgb)
+        warm_body_cache(config.body_model)
     _clean_leftovers(out, {sequence_name(i) for i in todo})
     done_before = len(mine) - len(todo)
     print(f"hcm-generate: {len(todo)} sequences to make in {out}"
@@ -245,6 +276,7 @@ def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> 
     check_out_folder(out, "the dataset")
     out.mkdir(parents=True, exist_ok=True)
     quality = resolve_quality(options.quality)
+    warm_body_cache(spec.body_model)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
             "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
     errors = _run([task], spec.n_frames, options)

@@ -375,3 +375,28 @@ def test_hcm_check_flags_a_camera_below_the_terrain(dataset, tmp_path):
     result = check_sequence(seq)
     assert not result.figures["camera_above_terrain_m"].passed
     assert any("camera_above_terrain_m" in f for f in result.failures)
+
+
+def test_anny_cache_is_built_once_in_the_main_process_when_missing(tmp_path, monkeypatch):
+    """docs/generator.md: on a new machine every worker built Anny's cache at once (about a minute each)."""
+    import anny.paths
+    from anny.models.model_data import CURRENT_DATA_VERSION
+
+    from generator.dataset import anny_cache_ready, warm_body_cache
+
+    get_body_model("anny")  # builds or loads the real cache: the check must name what Anny writes
+    assert anny_cache_ready()
+    assert not warm_body_cache("anny", say=pytest.fail, build=pytest.fail)
+    monkeypatch.setattr(anny.paths, "_ANNY_CACHE_DIR", [tmp_path / "new"])
+    assert not anny_cache_ready()
+    said, built = [], []
+    assert warm_body_cache("anny", say=said.append, build=lambda: built.append(1))
+    assert built == [1] and len(said) == 1 and str(tmp_path / "new") in said[0] and "once" in said[0]
+    assert not warm_body_cache("smpl", say=pytest.fail, build=pytest.fail)  # only Anny has this cache
+    folder = tmp_path / "new" / f"v{CURRENT_DATA_VERSION}"
+    folder.mkdir(parents=True)
+    for builder in ("load_data", "build_model_data"):
+        (folder / f"{builder}_0.safetensors").write_bytes(b"")
+    assert not anny_cache_ready()  # one builder's file missing: still to build
+    (folder / "build_compact_model_data_0.safetensors").write_bytes(b"")
+    assert anny_cache_ready()
