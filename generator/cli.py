@@ -3,6 +3,7 @@
     hcm-generate --n 25 --out DIR [--seed 0] [--frames 300] [--resolution 1280x720]
                  [--quality auto|final|preview] [--camera random|dolly_zoom|…] [--people 1-8]
                  [--motions builtin|PATH] [--workers N] [--shard K/N] [--only 0,3,9-24] [--no-rgb]
+                 [--scheduler tcp://HOST:8786]
     hcm-generate --from-spec DIR/seq_00003/spec.json --out OTHER [--quality …]
 
 Exit status: 0 done, 1 some sequences failed, 2 bad input, 130 interrupted (rerun to finish).
@@ -88,6 +89,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--only", default=None, metavar="I,LO-HI",
                     help="make only these sequence indices (e.g. 0,3,9-24), each below --n; with --shard, "
                          "those of this shard")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running dask.distributed scheduler (tcp://host:8786): each sequence becomes one of its "
+                         "tasks; the workers must share --out's folder at the same path (docs/scale.md)")
     ap.add_argument("--no-rgb", action="store_true",
                     help="no RGB frames: ground truth, masks and depth only (the same ground truth; enough for "
                          "simulated perception and the benchmark scripts, not for a method that reads images)")
@@ -111,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             raise HCMInputError(f"--n: expected a number of sequences >= 1, got {args.n}")
         opts = GenerateOptions(quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
                                workers=args.workers, shard=_shard(args.shard), usd=not args.no_usd, rgb=not args.no_rgb,
+                               scheduler=args.scheduler,
                                progress=not args.quiet, only=_only(args.only, args.n))
         if args.from_spec:
             return generate_from_spec(Path(args.from_spec), Path(args.out), opts)

@@ -9,7 +9,8 @@ Every sequence is a pure function of ``(config, index)`` (docs/generator.md), so
 - ``only`` makes just the listed indices (the sequences a benchmark's ledger has not scored yet);
 - a rerun skips complete sequences, redoes broken ones and removes what a killed run left half done;
 - each sequence runs in a fresh worker process (``spawn``; one Blender per sequence, nothing leaks
-  between sequences); ``workers`` of them at once.
+  between sequences); ``workers`` of them at once, or (``scheduler``) as tasks of a dask.distributed
+  cluster (generator/distributed.py, docs/scale.md).
 
 When the run ends, ``index.json`` and ``DATASHEET.md`` are rebuilt from every complete sequence in the folder.
 """
@@ -49,6 +50,8 @@ class GenerateOptions:
     progress: bool = True
     #: only these sequence indices (with ``shard``: those of this shard); ``None``: all of ``0 … n-1``
     only: tuple[int, ...] | None = None
+    #: a dask.distributed scheduler's address: sequences become its tasks (generator/distributed.py)
+    scheduler: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.workers, int) or not 1 <= self.workers <= 64:
@@ -123,7 +126,8 @@ def _worker(task: dict, events) -> dict:
     name = spec.name
 
     def on_frame(i: int) -> None:
-        events.put((name, i))
+        if events is not None:  # a cluster's task reports whole sequences only
+            events.put((name, i))
 
     res = generate_sequence(spec, task["out"], quality=task["quality"], samples=task["samples"],
                             denoise=task["denoise"], usd=task["usd"], rgb=task.get("rgb", True), on_frame=on_frame)
@@ -175,6 +179,15 @@ def _run(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str
 
 
 # --------------------------------------------------------------------------------------------- dataset
+def _make(tasks: list[dict], n_frames: int, options: GenerateOptions) -> list[str]:
+    """The tasks in local worker processes, or on the cluster of ``options.scheduler``."""
+    if options.scheduler:
+        from generator.distributed import run_on_cluster
+
+        return run_on_cluster(tasks, options)
+    return _run(tasks, n_frames, options)
+
+
 def _check_config(out: Path, config: GeneratorConfig) -> None:
     index = out / "index.json"
     if not index.is_file():
@@ -255,12 +268,15 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
     done_before = len(mine) - len(todo)
     print(f"hcm-generate: {len(todo)} sequences to make in {out}"
           + (f" ({done_before} already complete)" if done_before else "") + f", quality {quality}, "
-          f"{config.width}x{config.height}, {config.n_frames} frames, {options.workers} worker(s)")
+          f"{config.width}x{config.height}, {config.n_frames} frames, "
+          + (f"on the cluster of {options.scheduler}" if options.scheduler else f"{options.workers} worker(s)"))
     tasks = [{"config": config.to_dict(), "index": i, "out": str(out), "quality": quality,
               "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
              for i in todo]
     start = time.perf_counter()
-    errors = _run(tasks, config.n_frames, options) if tasks else []
+    errors = _make(tasks, config.n_frames, options) if tasks else []
+    # What a lost process left of a sequence that another one then finished (a cluster reschedules it).
+    _clean_leftovers(out, {sequence_name(i) for i in mine if is_complete(out / sequence_name(i), config.n_frames)})
     write_dataset_files(out, config)
     elapsed = time.perf_counter() - start
     print(f"hcm-generate: {len(todo) - len(errors)} made in {elapsed:.0f} s; dataset index: {out / 'index.json'}")
@@ -279,7 +295,7 @@ def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> 
     warm_body_cache(spec.body_model)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
             "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
-    errors = _run([task], spec.n_frames, options)
+    errors = _make([task], spec.n_frames, options)
     for e in errors:
         print(f"hcm-generate: failed: {e}", file=sys.stderr)
     return 1 if errors else 0

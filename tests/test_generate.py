@@ -400,3 +400,58 @@ def test_anny_cache_is_built_once_in_the_main_process_when_missing(tmp_path, mon
     assert not anny_cache_ready()  # one builder's file missing: still to build
     (folder / "build_compact_model_data_0.safetensors").write_bytes(b"")
     assert anny_cache_ready()
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A scheduler and two single-threaded workers started with dask's own commands, as docs/scale.md does."""
+    exe = Path(sys.executable).parent / "dask"
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(exe), "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file",
+                               str(sched_file)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    deadline = time.time() + 120
+    while not sched_file.is_file() and time.time() < deadline:
+        time.sleep(0.5)
+    procs.append(subprocess.Popen([str(exe), "worker", "--scheduler-file", str(sched_file), "--nworkers", "2",
+                                   "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL))
+    from distributed import Client
+
+    client = Client(scheduler_file=str(sched_file), timeout="60s")
+    client.wait_for_workers(2, timeout=120)
+    yield json.loads(sched_file.read_text())["address"], client
+    client.close()
+    for p in reversed(procs):
+        p.terminate()
+        p.wait(timeout=60)
+
+
+def test_a_dask_cluster_makes_the_local_bytes_and_a_lost_worker_costs_one_sequence(dataset, dask_cluster, tmp_path):
+    address, client = dask_cluster
+    out = tmp_path / "dask"
+    proc = subprocess.Popen([sys.executable, "-m", "generator.cli", "--out", str(out), *TINY, "--n", "3", "--seed", "0",
+                             "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a worker killed while its sequence renders: the scheduler gives the task to a worker again
+    deadline = time.time() + 300
+    while time.time() < deadline and not any(list(d.glob("masks/*.png")) for d in out.glob(".tmp-seq_*")):
+        time.sleep(0.2)
+    pids = list(client.run(os.getpid).values())
+    os.kill(pids[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=900)
+    assert proc.returncode in (0, 1), stderr[-2000:]
+    assert "as tasks of " + address in stdout
+    r = generate(out, "--n", "3", "--seed", "0", "--scheduler", address)  # a rerun makes what is missing
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not list(out.glob(".tmp-*")), "the lost process's folder is left"
+    assert Dataset(out).sequence_names == ["seq_00000", "seq_00001", "seq_00002"]
+    for name in Dataset(out).sequence_names:
+        for f in ("camera.npz", "people.npz", "spec.json", "masks/000003.png"):
+            assert (out / name / f).read_bytes() == (dataset / name / f).read_bytes(), (name, f)
+    assert check_dataset(out).ok
+
+
+def test_a_scheduler_that_is_not_there_exits_2_with_one_line(tmp_path):
+    r = generate(tmp_path / "x", "--n", "1", "--scheduler", "tcp://127.0.0.1:9")
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert lines[-1].startswith("hcm-generate: --scheduler:") and "Traceback" not in r.stderr, r.stderr[-2000:]
