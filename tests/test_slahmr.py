@@ -5,7 +5,6 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
-import pytest
 import torch
 
 from baselines.slahmr.method import SlahmrOptions, horizon_problem, horizons, run_slahmr

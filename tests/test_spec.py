@@ -4,7 +4,6 @@ issue asks of every drawn sequence (clearance, camera above the terrain, dolly z
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
