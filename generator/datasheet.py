@@ -120,6 +120,7 @@ def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width:
     if not tiles:
         return np.zeros((8, 8, 3), np.uint8)
     h = max(t.shape[0] for t in tiles)
+    columns = min(columns, len(tiles))  # one sequence: one tile wide, not three empty ones beside it
     rows = -(-len(tiles) // columns)
     sheet = np.zeros((rows * h, columns * tile_width, 3), np.uint8)
     for k, t in enumerate(tiles):

@@ -138,7 +138,11 @@ def test_no_rgb_writes_the_same_ground_truth_without_frames_and_passes_hcm_check
     assert meta.pop("rgb") is False and meta == ref_meta and "rgb" not in ref_meta
     report = check_dataset(labels)
     assert report.ok, "\n".join(report.failures[:20])
-    assert "RGB frames: none" in (labels / "DATASHEET.md").read_text() and (labels / "contact_sheet.png").is_file()
+    assert "RGB frames: none" in (labels / "DATASHEET.md").read_text()
+    from PIL import Image
+
+    with Image.open(labels / "contact_sheet.png") as sheet:  # one sequence: one tile wide, no empty columns
+        assert sheet.size[0] == 320
     # one dataset, one kind: sequences with RGB are not added to it
     r = generate(labels, "--n", "2", "--seed", "0", "--only", "0")
     assert r.returncode == 2 and "--no-rgb" in r.stderr and "seq_00001" in r.stderr, r.stderr
