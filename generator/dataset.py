@@ -296,13 +296,42 @@ def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> 
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
             "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
     errors = _make([task], spec.n_frames, options)
+    write_dataset_files(out, _config_of_folder(out) or spec_config(spec, quality=quality, options=options))
     for e in errors:
         print(f"hcm-generate: failed: {e}", file=sys.stderr)
     return 1 if errors else 0
 
 
-def write_dataset_files(out: Path, config: GeneratorConfig) -> None:
-    """``index.json`` and ``DATASHEET.md`` from every complete sequence in ``out``."""
+def _config_of_folder(out: Path) -> dict | None:
+    """The generator config an existing ``index.json`` of ``out`` records (kept as it is), else ``None``."""
+    if not (out / "index.json").is_file():
+        return None
+    data = load_json(out / "index.json")
+    config = data.get("generator", {}).get("config") if isinstance(data, dict) else None
+    if not isinstance(config, dict):
+        raise FormatError(out / "index.json", "generator.config", "the configuration of the dataset", repr(config)[:80])
+    return config
+
+
+def spec_config(spec, *, quality: str, options: GenerateOptions) -> dict:
+    """The generator config of a dataset that holds just ``spec``'s sequence, as ``index.json`` records
+    one: its seed, size, rate and body model, its camera heuristic, its number of people, its scene
+    family (or user scene file) and its motions (``builtin`` or the spec's motion files, by name)."""
+    scene = spec.scene if isinstance(spec.scene, dict) else {}
+    builtin = all(p.motion_source.get("kind") != "file" for p in spec.people)
+    return GeneratorConfig(seed=spec.dataset_seed, n_frames=spec.n_frames, fps=spec.fps, width=spec.width,
+                           height=spec.height, quality=quality, samples=options.samples, denoise=options.denoise,
+                           body_model=spec.body_model).to_dict() | {
+        "camera": spec.camera.get("heuristic", "random") if isinstance(spec.camera, dict) else "random",
+        "people": [len(spec.people), len(spec.people)],
+        "scenes": [scene.get("path") or scene.get("family") or "?"],
+        "motions": "builtin" if builtin else "from spec",
+    }
+
+
+def write_dataset_files(out: Path, config: GeneratorConfig | dict) -> None:
+    """``index.json`` and ``DATASHEET.md`` from every complete sequence in ``out``; ``config`` is the
+    dataset's (or, as recorded in an index, its dict)."""
     from generator.datasheet import write_datasheet
     from hcm.io.dataset import write_index
 
@@ -314,5 +343,6 @@ def write_dataset_files(out: Path, config: GeneratorConfig) -> None:
                 "camera": m["camera"]["heuristic"], "n_people": len(m["people"]), "n_frames": m["n_frames"]}
                for m in metas]
     write_index(out, sequences=entries, generator={"name": "hcm-bench", "version": GENERATOR_VERSION,
-                                                   "schema": SCHEMA_VERSION, "config": config.to_dict()})
+                                                   "schema": SCHEMA_VERSION,
+                                                   "config": config if isinstance(config, dict) else config.to_dict()})
     write_datasheet(out, config, metas)

@@ -113,6 +113,13 @@ def test_same_seed_gives_identical_ground_truth_and_from_spec_rerenders_it(datas
     assert r.returncode == 0, r.stderr[-3000:]
     for f in ("camera.npz", "people.npz", "spec.json", "masks/000003.png"):
         assert (other / "seq_00000" / f).read_bytes() == (dataset / "seq_00000" / f).read_bytes(), f
+    # --from-spec writes the index (and datasheet) of what it made: the config of a dataset of this one spec
+    assert Dataset(other).sequence_names == ["seq_00000"] and (other / "DATASHEET.md").is_file()
+    meta = json.loads((dataset / "seq_00000" / "meta.json").read_text())
+    config = json.loads((other / "index.json").read_text())["generator"]["config"]
+    assert (config["seed"], config["n_frames"], config["width"], config["height"]) == (0, 8, 160, 90)
+    assert config["people"] == [len(meta["people"])] * 2 and config["camera"] == meta["camera"]["heuristic"]
+    assert config["scenes"] == [meta["scene_family"]] and config["motions"] == "builtin"
 
 
 def test_only_makes_just_those_indices_with_the_same_ground_truth(dataset, tmp_path):
