@@ -1,0 +1,175 @@
+"""How a real detector treats the frames: OpenCV's HOG people detector against the ground truth, per
+quality and scene family (docs/rendering.md, "A real-detector probe").
+
+    python benchmarks/realism.py DATASET [--stride 10] [--min-height 128] [--min-visible 0.8]
+                                         [--colmap OBS]
+
+Every ``--stride``-th frame of every sequence with RGB frames goes through ``cv2.HOGDescriptor``'s
+default people detector (Dalal and Triggs' INRIA model, which ships inside ``opencv-python-headless``;
+nothing is downloaded). A person counts where the detector can see them: the whole-body box
+(``bbox_full``) at least ``--min-height`` px tall (the detector's 128-px window) and at least
+``--min-visible`` of the body visible. Detections are matched one to one (scipy's
+``linear_sum_assignment`` on box IoU) to those people's visible boxes (``bbox``) at IoU ≥ 0.5;
+a detection left over that overlaps another visible person (too small or too hidden to count) at IoU
+≥ 0.5 is neither right nor wrong, and any other is a false positive. HOG's boxes are its 64×128
+window, in which the INRIA people stand 96 px tall and about 40 px wide: each box is cut to that
+central part before matching (``HOG_PERSON``). Printed: recall and precision per quality and scene
+family, and with ``--colmap OBS`` (``hcm-perceive --slam colmap`` observations of the same dataset)
+the share of frames COLMAP registered, per camera heuristic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+#: The person inside HOG's 64×128 detection window (width, height shares) of the INRIA training set.
+HOG_PERSON = (40 / 64, 96 / 128)
+MIN_IOU = 0.5
+
+
+def hog_detector():
+    import cv2
+
+    hog = cv2.HOGDescriptor()
+    hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    return hog
+
+
+def person_boxes(windows: np.ndarray) -> np.ndarray:
+    """HOG's ``(x, y, w, h)`` windows ``(N, 4)`` → xyxy boxes ``(N, 4)`` of the person inside each."""
+    w = np.asarray(windows, float).reshape(-1, 4)
+    cx, cy = w[:, 0] + w[:, 2] / 2, w[:, 1] + w[:, 3] / 2
+    hw, hh = w[:, 2] * HOG_PERSON[0] / 2, w[:, 3] * HOG_PERSON[1] / 2
+    return np.stack([cx - hw, cy - hh, cx + hw, cy + hh], axis=1)
+
+
+def match_frame(detections: np.ndarray, people: np.ndarray, ignored: np.ndarray,
+                *, min_iou: float = MIN_IOU) -> tuple[int, int, int]:
+    """``(true positives, false positives, missed)`` of one frame: ``detections (N, 4)`` matched one to one
+    to ``people (M, 4)`` (the ones that count) at IoU ≥ ``min_iou``; an unmatched detection on one of
+    ``ignored (K, 4)`` at IoU ≥ ``min_iou`` is not counted."""
+    from scipy.optimize import linear_sum_assignment
+
+    from evaluation.matching import box_iou
+
+    detections, people, ignored = (np.asarray(a, float).reshape(-1, 4) for a in (detections, people, ignored))
+    tp, left = 0, np.ones(len(detections), bool)
+    if len(detections) and len(people):
+        iou = box_iou(detections[:, None], people[None])
+        rows, cols = linear_sum_assignment(-iou)
+        good = iou[rows, cols] >= min_iou
+        tp = int(good.sum())
+        left[rows[good]] = False
+    rest = detections[left]
+    if len(rest) and len(ignored):
+        rest = rest[~(box_iou(rest[:, None], ignored[None]) >= min_iou).any(axis=1)]
+    return tp, len(rest), len(people) - tp
+
+
+def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float) -> dict:
+    """Per (quality, scene family): summed true positives, false positives, missed, frames."""
+    from PIL import Image
+
+    from hcm.io.dataset import Dataset
+    from hcm.io.frames import RGB_DIR, frame_path
+
+    ds = Dataset(dataset)
+    hog = hog_detector()
+    counts: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0, 0, 0])
+    skipped = []
+    for name in ds.sequence_names:
+        seq = ds.sequence(name, person_keys=("frames", "bbox", "bbox_full", "visible_fraction"))
+        if seq.meta.get("rgb", True) is False:
+            skipped.append(name)
+            continue
+        key = (str(seq.meta.get("quality", "?")), str(seq.meta.get("scene_family", "?")))
+        for t in range(0, seq.n_frames, stride):
+            rgb = np.asarray(Image.open(frame_path(ds.root / name, RGB_DIR, t)).convert("RGB"))
+            windows, _ = hog.detectMultiScale(rgb, winStride=(8, 8), padding=(8, 8), scale=1.05)
+            counted, ignored = [], []
+            for p in seq.people:
+                k = np.searchsorted(p.frames, t)
+                if k == len(p.frames) or p.frames[k] != t:
+                    continue
+                box, full = p.bbox[k], p.bbox_full[k]
+                if box[2] <= box[0] or box[3] <= box[1]:
+                    continue  # nothing of the person is visible
+                tall = full[3] - full[1] >= min_height
+                (counted if tall and p.visible_fraction[k] >= min_visible else ignored).append(box)
+            tp, fp, fn = match_frame(person_boxes(windows), np.array(counted), np.array(ignored))
+            c = counts[key]
+            c[0] += tp
+            c[1] += fp
+            c[2] += fn
+            c[3] += 1
+    if skipped:
+        print(f"without RGB frames (--no-rgb), left out: {', '.join(skipped)}")
+    return dict(counts)
+
+
+def colmap_shares(obs: Path, dataset: Path) -> dict[str, list[int]]:
+    """Per camera heuristic: frames COLMAP registered, frames in all (``slam.npz``'s ``registered``)."""
+    from hcm.io.dataset import Dataset
+    from hcm.io.observations import read_observations
+
+    ds = Dataset(dataset)
+    out: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for name in ds.sequence_names:
+        if not (obs / name).is_dir():
+            continue
+        o = read_observations(obs / name)
+        heuristic = ds.sequence(name, person_keys=("frames",)).meta["camera"]["heuristic"]
+        reg = o.slam.registered if o.slam is not None and o.slam.registered is not None else None
+        n = o.n_frames
+        out[heuristic][0] += int(np.count_nonzero(reg)) if reg is not None else (n if o.slam is not None else 0)
+        out[heuristic][1] += n
+    return dict(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--stride", type=int, default=10, help="every N-th frame (default 10)")
+    ap.add_argument("--min-height", type=float, default=128.0, help="px, of the whole-body box (default 128)")
+    ap.add_argument("--min-visible", type=float, default=0.8, help="visible share of the body (default 0.8)")
+    ap.add_argument("--colmap", type=Path, default=None, metavar="OBS",
+                    help="hcm-perceive --slam colmap observations of DATASET: registered share per camera")
+    args = ap.parse_args()
+    if args.stride < 1 or not args.min_height > 0 or not 0 <= args.min_visible <= 1:
+        ap.error("--stride >= 1, --min-height > 0 and --min-visible in [0, 1] are expected")
+    from hcm.errors import HCMInputError
+
+    try:
+        counts = probe(args.dataset, stride=args.stride, min_height=args.min_height, min_visible=args.min_visible)
+        shares = colmap_shares(args.colmap, args.dataset) if args.colmap else {}
+    except HCMInputError as e:
+        print(f"realism.py: {e}", file=sys.stderr)
+        sys.exit(2)
+    print(f"\nHOG people detector (OpenCV), every {args.stride}th frame; people at least {args.min_height:g} px "
+          f"tall and {args.min_visible:.0%} visible; IoU >= {MIN_IOU}\n")
+    print("| quality | scene family | frames | people | recall | precision |")
+    print("|---|---|---|---|---|---|")
+    total: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0, 0])
+    for (quality, family), (tp, fp, fn, frames) in sorted(counts.items()):
+        for k in (quality, "all"):
+            total[k] = [a + b for a, b in zip(total[k], (tp, fp, fn, frames))]
+        print(f"| {quality} | {family} | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} |")
+    for k, (tp, fp, fn, frames) in sorted(total.items()):
+        print(f"| **{k}** | all | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} |")
+    if shares:
+        print("\n| camera | frames | registered by COLMAP |\n|---|---|---|")
+        for heuristic, (reg, n) in sorted(shares.items()):
+            print(f"| {heuristic} | {n} | {_share(reg, n)} |")
+
+
+def _share(a: int, b: int) -> str:
+    return f"{a / b:.1%}" if b else "—"
+
+
+if __name__ == "__main__":
+    main()
