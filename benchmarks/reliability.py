@@ -875,6 +875,7 @@ def generate_cases() -> list[Case]:
         ("--shard 2/2", tiny("--shard 2/2"), "--shard"),
         ("--only an index not below --n", tiny("--n 2 --only 2"), "--only"),
         ("--only not a list", tiny("--only first"), "--only"),
+        ("--scheduler not an address", tiny("--scheduler nowhere://x"), "--scheduler"),
         ("--samples 0", tiny("--samples 0"), "--samples"),
         ("--seed -1", tiny("--seed -1"), "--seed"),
         ("--quality best", tiny("--quality best"), "--quality"),
