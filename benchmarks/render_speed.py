@@ -9,7 +9,9 @@ one run on this machine and are printed as a table:
 
 - ``fps``: frames / wall time of the whole sequence;
 - ``render calls``: time inside ``bpy.ops.render.render`` (RGB, id and solo passes);
-- ``outside``: 1 - render calls / wall time, overall and without the USD export.
+- ``outside``: 1 - render calls / wall time, overall and without the USD export;
+- ``device``: what rendered it: ``CPU``, or for ``final`` the Cycles GPU backend Blender found (OptiX
+  first, then CUDA, HIP, Metal; generator/render/gpu.py).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def run(quality: str, frames: int, width: int, height: int, people: int, *, usd:
         wall = time.perf_counter() - t0
     t = res.timings
     return {"quality": quality, "frames": frames, "wall": wall, "fps": frames / wall, "render_calls": t["render_calls"],
-            "usd": t.get("usd", 0.0), "timings": t}
+            "usd": t.get("usd", 0.0), "timings": t, "device": res.device}
 
 
 def main() -> None:
@@ -48,12 +50,12 @@ def main() -> None:
     if not args.no_final:
         rows.append(run("final", args.final_frames, w, h, args.people, usd=True))
     print(f"\n{w}x{h}, {args.people} people, Anny bodies, textured procedural scene\n")
-    print("| quality | frames | wall s | fps | in render calls s | outside render calls | outside, without USD |")
-    print("|---|---|---|---|---|---|---|")
+    print("| quality | device | frames | wall s | fps | in render calls s | outside render calls | outside, without USD |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         out = 1 - r["render_calls"] / r["wall"]
         out_no_usd = 1 - r["render_calls"] / (r["wall"] - r["usd"])
-        print(f"| {r['quality']} | {r['frames']} | {r['wall']:.1f} | {r['fps']:.2f} | {r['render_calls']:.1f} | "
+        print(f"| {r['quality']} | {r['device']} | {r['frames']} | {r['wall']:.1f} | {r['fps']:.2f} | {r['render_calls']:.1f} | "
               f"{out:.1%} | {out_no_usd:.1%} |")
     print("\nstage timings (s):")
     for r in rows:

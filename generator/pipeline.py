@@ -51,6 +51,8 @@ class SequenceResult:
 
     path: Path
     timings: dict[str, float] = field(default_factory=dict)
+    #: what rendered it: ``CPU`` or the Cycles GPU backend (``OPTIX``, ``CUDA``, …; ``final`` only)
+    device: str = "CPU"
 
 
 def body_tracks(content: SequenceContent) -> list[BodyTrack]:
@@ -189,14 +191,15 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
         lap("usd")
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
-                                                     "rgb": rgb, "timings_s": timings}, indent=1) + "\n")
+                                                     "rgb": rgb, "device": result.device, "timings_s": timings},
+                                                    indent=1) + "\n")
     final = out_root / spec.name
     if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic
         trash = out_root / f".trash-{spec.name}-{os.getpid()}"
         os.replace(final, trash)
         shutil.rmtree(trash)
     os.replace(tmp, final)
-    return SequenceResult(final, timings)
+    return SequenceResult(final, timings, device=str(result.device))
 
 
 def write_usd(path: Path, job, *, fps: float) -> None:

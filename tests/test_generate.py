@@ -51,6 +51,8 @@ def test_generated_dataset_passes_hcm_check(dataset):
     for name in ds.sequence_names:
         for f in ("spec.json", "scene.usdc", "camera_tum.txt", "meta.json", STATIC_SCENE_FILE):
             assert (dataset / name / f).is_file()
+        log = json.loads((dataset / name / "render_log.json").read_text())
+        assert (log["quality"], log["device"], log["rgb"]) == ("preview", "CPU", True)  # preview is Workbench
 
 
 def test_visible_joints_land_on_their_mask_and_depth_agrees(dataset):
