@@ -245,6 +245,8 @@ def run_scored(ledger: Ledger, method: str, options: Any, *, row_folders: dict[s
     if changed:
         print(f"ledger {ledger.path}: {method}'s records were made by other code and are dropped "
               f"({len(changed)} changed: {', '.join(changed[:6])}{' …' if len(changed) > 6 else ''})")
+    if not names:  # nothing of this machine's to run or score: the ledger's records as they are
+        return key
     inputs = {n: sequence_inputs(dataset, obs, n) for n in names}
     for n in names:
         if ledger.record(key, n) is not None and not ledger.valid(key, n, inputs[n]):

@@ -12,7 +12,8 @@ it finishes into the ledger (``--ledger``, benchmarks/ledger.py; without it, in 
 pool the ledger's records: a sequence scored on another machine (from the same dataset config, code and
 options) counts without being here, so a long run can be made a few sequences at a time, on machines
 that keep nothing but the ledger (``hcm-generate --only`` makes just the sequences it still lacks).
-Everything under ``--work`` is kept too, and a rerun resumes.
+Everything under ``--work`` is kept too, and a rerun resumes. ``--ledger-only`` prints the tables of what
+the ledger holds for this code and these options, running and perceiving nothing.
 
 With ``--runtime``: PACE's wall time (all four stages) on fixture sequences (hcm.fixtures, simulated
 perception, no rendering) of each ``--frames`` length with ``--people`` people, in one process, and how it
@@ -124,7 +125,10 @@ def accuracy(args: argparse.Namespace) -> None:
     from ledger import Ledger, pooled, run_scored
 
     work: Path = args.work
-    local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+    if args.ledger_only:  # the ledger's table, nothing run or perceived here
+        local, sub = [], work
+    else:
+        local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
     ledger = Ledger.open(args.ledger, args.dataset)
     common = dict(names=local, dataset=args.dataset, obs=sub, work=work, noise=args.noise, seed=args.seed,
                   workers=args.workers, about=about(args.dataset))
@@ -333,6 +337,8 @@ def main() -> None:
     ap.add_argument("--work", type=Path, help="observations and predictions (kept; a rerun resumes)")
     ap.add_argument("--ledger", type=Path, default=None, metavar="FILE.json",
                     help="per-sequence scores kept across runs and machines (benchmarks/ledgers/; docs/pace.md)")
+    ap.add_argument("--ledger-only", action="store_true",
+                    help="print the tables of what --ledger holds (of this code and options); run nothing")
     ap.add_argument("--noise", default="paper", help="low, paper, high, or zero (perfect detections, a drift-free "
                                                      "SLAM with its unknown scale: a diagnosis)")
     ap.add_argument("--seed", type=int, default=0)
@@ -351,6 +357,8 @@ def main() -> None:
         runtime(args)
     elif args.dataset is None or args.work is None:
         ap.error("a DATASET and --work are needed (or --runtime)")
+    elif args.ledger_only and args.ledger is None:
+        ap.error("--ledger-only needs --ledger FILE.json")
     else:
         accuracy(args)
 

@@ -46,7 +46,7 @@ def gt(tmp_path_factory) -> Path:
 
 def _args(pace, gt: Path, work: Path, ledger: Path, **kw):
     ap_defaults = dict(dataset=gt, work=work, ledger=ledger, noise="paper", seed=0, steps=2, sequences=None,
-                       workers=1, config=None, figures=None, runtime=False)
+                       workers=1, config=None, figures=None, runtime=False, ledger_only=False)
     ap_defaults.update(kw)
     import argparse
 
@@ -110,6 +110,14 @@ def test_a_machine_without_a_sequence_takes_its_record_and_runs_nothing(bench, g
     assert not list((tmp_path / "work" / "pace").glob("seq_*.npz"))  # nothing was run here
     assert _table(again) == _table(printed)  # the same 2-sequence table, one of them from the ledger
     assert "--n 3 --only 2" in again  # the sequence below --sequences that nobody has
+
+
+def test_ledger_only_prints_the_table_and_runs_nothing(bench, gt, first_run, tmp_path, capsys):
+    _, pace = bench
+    args, printed = first_run
+    pace.accuracy(_args(pace, gt, tmp_path / "nowhere", args.ledger, ledger_only=True))
+    again = capsys.readouterr().out
+    assert _table(again) == _table(printed) and not (tmp_path / "nowhere").exists()
 
 
 def test_changed_observations_are_run_again(bench, gt, first_run, tmp_path, capsys):
