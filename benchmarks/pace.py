@@ -137,7 +137,8 @@ def accuracy(args: argparse.Namespace) -> None:
     opts = pace_options(args.steps, args.config)
     pace_rows = {r: work / "pace" if r == "stage4" else work / "pace" / r for r in ROWS if r != "direct"}
     kp = run_scored(ledger, "pace", opts, row_folders=pace_rows, **common)
-    print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
+    if not args.ledger_only:
+        print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
     names = scored_names(ledger, [kd, kp], args.sequences)
     if not names:
         raise SystemExit("pace.py: no sequence scored by both direct and PACE")
