@@ -195,20 +195,16 @@ class Ledger:
                             if a.get("packages", {}).get(p) != v]
                 old = None
             self.data["methods"][key] = {**entry, "sequences": {} if old is None else old.get("sequences", {})}
-        return changed or []
+        return changed
 
     def record(self, key: str, name: str) -> dict[str, Any] | None:
         return self.data["methods"].get(key, {}).get("sequences", {}).get(name)
 
-    def valid(self, key: str, name: str, inputs: dict[str, dict[str, str]] | None) -> bool:
-        """Whether ``name`` has a record under ``key`` made from these inputs (``None``: the sequence is not
-        on this machine; its record then stands on the dataset config alone)."""
+    def valid(self, key: str, name: str, inputs: dict[str, dict[str, str]]) -> bool:
+        """Whether ``name`` has a record under ``key`` made from these inputs (a sequence not on this
+        machine is never asked: its record stands on the dataset config alone)."""
         rec = self.record(key, name)
-        if rec is None:
-            return False
-        if inputs is None:
-            return True
-        return all(rec["inputs"].get(k) == v for k, v in inputs.items() if v)
+        return rec is not None and all(rec["inputs"].get(k) == v for k, v in inputs.items() if v)
 
     def put(self, key: str, name: str, record: dict[str, Any]) -> None:
         with self._locked():

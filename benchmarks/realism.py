@@ -75,6 +75,7 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float) 
     """Per (quality, scene family): summed true positives, false positives, missed, frames."""
     from PIL import Image
 
+    from generator.pipeline import has_rgb
     from hcm.io.dataset import Dataset
     from hcm.io.frames import RGB_DIR, frame_path
 
@@ -84,7 +85,7 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float) 
     skipped = []
     for name in ds.sequence_names:
         seq = ds.sequence(name, person_keys=("frames", "bbox", "bbox_full", "visible_fraction"))
-        if seq.meta.get("rgb", True) is False:
+        if not has_rgb(seq.meta):
             skipped.append(name)
             continue
         key = (str(seq.meta.get("quality", "?")), str(seq.meta.get("scene_family", "?")))

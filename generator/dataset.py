@@ -316,7 +316,7 @@ def _config_of_folder(out: Path) -> dict | None:
 def spec_config(spec, *, quality: str, options: GenerateOptions) -> dict:
     """The generator config of a dataset that holds just ``spec``'s sequence, as ``index.json`` records
     one: its seed, size, rate and body model, its camera heuristic, its number of people, its scene
-    family (or user scene file) and its motions (``builtin`` or the spec's motion files, by name)."""
+    family (or user scene file) and its motions (``builtin``, or ``from spec`` where it names motion files)."""
     scene = spec.scene if isinstance(spec.scene, dict) else {}
     builtin = all(p.motion_source.get("kind") != "file" for p in spec.people)
     return GeneratorConfig(seed=spec.dataset_seed, n_frames=spec.n_frames, fps=spec.fps, width=spec.width,

@@ -26,6 +26,8 @@ def _table(counter: Counter, header: str) -> list[str]:
 
 
 def datasheet_text(out: Path, config, metas: list[dict]) -> str:
+    from generator.pipeline import has_rgb
+
     n = len(metas)
     frames = sum(m["n_frames"] for m in metas)
     people = [len(m["people"]) for m in metas]
@@ -55,7 +57,7 @@ def datasheet_text(out: Path, config, metas: list[dict]) -> str:
         f"{q[0]:.2f}, {q[1]:.2f}, {q[2]:.2f}; frames with the person entirely hidden or out of view: "
         f"{float(np.mean(vis_all == 0)) if len(vis_all) else 0:.1%}",
         f"- render quality: {', '.join(f'{k} ({v})' for k, v in Counter(m['quality'] for m in metas).items())}",
-        *([] if all(m.get("rgb", True) is not False for m in metas) else
+        *([] if all(has_rgb(m) for m in metas) else
           ["- RGB frames: none (made with `--no-rgb`: ground truth, masks and depth only)"]),
         "", *_table(Counter(m["camera"]["heuristic"] for m in metas), "camera heuristic"),
         "", *_table(Counter(m["scene_family"] for m in metas), "scene family"),
@@ -92,13 +94,15 @@ def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width:
     without RGB frames (``--no-rgb``) show their instance masks instead."""
     from PIL import Image, ImageDraw
 
+    from generator.pipeline import has_rgb
+
     tiles = []
     for m in metas[:max_sequences]:
         T = m["n_frames"]
         picks = np.linspace(0, T - 1, frames_per_sequence + 2)[1:-1].round().astype(int)
         for f in picks:
             seq = out / m["name"]
-            if m.get("rgb", True) is not False:
+            if has_rgb(m):
                 rgb = read_rgb_png(frame_path(seq, RGB_DIR, int(f)))
             else:  # made with --no-rgb: the instance mask in grey levels stands in for the frame
                 ids = read_mask_png(frame_path(seq, "masks", int(f))).astype(np.int32)
