@@ -31,6 +31,8 @@ import torch
 from hcm import torch_geometry as tg
 from hcm.body import mapping
 from hcm.body.base import PART_NAMES, BodyModel
+from hcm.body.rig import BodyRig
+from hcm.errors import HCMInputError
 from hcm.body.phenotype import NUM_PHENOTYPES, check_phenotype
 from hcm.conventions import COCO17_KEYPOINT_NAMES, HCM24_JOINT_NAMES, NUM_COCO_KEYPOINTS, NUM_JOINTS
 from hcm.torch_index import take
@@ -307,6 +309,26 @@ class AnnyBody(BodyModel):
     def coco_regressor(self) -> torch.Tensor:
         """``(17, V)`` COCO-17 regression weights on the vertices (rows sum to 1)."""
         return self._coco_w
+
+    def rig(self, phenotype) -> BodyRig:
+        """Anny's rig for one phenotype ``(6,)``: its A-pose rest mesh and rest bone poses (the bind
+        poses), and its 9 bone influences per vertex. Anny skins by exactly this linear blend skinning
+        (``get_skinned_vertices`` with ``bone_poses · rest_bone_poses⁻¹``; tested to 1e-9 m)."""
+        phen = self._tensor(self.check_shape(phenotype), dtype=torch.float64, device=torch.device("cpu"))
+        if phen.shape != (NUM_PHENOTYPES,):
+            raise HCMInputError(f"rig: phenotype: expected shape ({NUM_PHENOTYPES},), got {tuple(phen.shape)}")
+        model = self if (self.dtype, self.device.type) == (torch.float64, "cpu") else self.to_copy("cpu", torch.float64)
+        m = model.model
+        with torch.no_grad():
+            rest = model._rest_model(model._coeffs(phen[None]))
+        parents = np.asarray(self.bone_parents, dtype=np.int64)
+        parents[0] = -1
+        return BodyRig(
+            bone_names=tuple(self.bone_labels), bone_parents=parents,
+            bind_poses=self._numpy(rest["rest_bone_poses"][0]).astype(np.float64),
+            rest_vertices=self._numpy(rest["rest_vertices"][0]).astype(np.float64),
+            skin_indices=self._numpy(m.vertex_bone_indices).astype(np.int64),
+            skin_weights=self._numpy(m.vertex_bone_weights).astype(np.float64), faces=self._faces)
 
     # ---- rest model ---------------------------------------------------------------------------
     def rest_bones(self, phenotype: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -33,6 +33,7 @@ import torch
 
 from hcm import torch_geometry as tg
 from hcm.conventions import NUM_BODY_JOINTS
+from hcm.body.rig import BodyRig
 from hcm.errors import HCMInputError
 
 #: Body-part labels of mesh vertices (for clothing materials), indexed by ``vertex_labels``.
@@ -63,11 +64,14 @@ class BodyOutput:
         joints: ``(..., T, 24, 3)`` HCM-24 world joints.
         coco17: ``(..., T, 17, 3)`` COCO-17 keypoints (3D, world).
         vertices: ``(..., T, V, 3)`` mesh vertices, or None when not asked for.
+        bone_poses: ``(..., T, J, 4, 4)`` world pose of each bone of the model's rig (what
+            :meth:`BodyModel.rig` skins), or None for a model without one.
     """
 
     joints: np.ndarray
     coco17: np.ndarray
     vertices: np.ndarray | None
+    bone_poses: np.ndarray | None = None
 
 
 def _as_array(x, name: str) -> np.ndarray:
@@ -265,6 +269,12 @@ class BodyModel(torch.nn.Module, metaclass=ABCMeta):
         """``(V,)`` int64 body-part label of each vertex, an index into :data:`PART_NAMES`."""
         return self._labels
 
+    def rig(self, phenotype) -> BodyRig | None:
+        """The linear-blend-skinning rig (:class:`hcm.body.rig.BodyRig`) of one shape ``(S,)``, whose
+        :func:`~hcm.body.rig.skin_vertices` under :meth:`forward`'s ``bone_poses`` are its vertices;
+        None for a model whose mesh is not pure linear blend skinning (SMPL's pose correctives)."""
+        return None
+
     # ---- shared -------------------------------------------------------------------------------
     @property
     def num_vertices(self) -> int:
@@ -328,12 +338,13 @@ class BodyModel(torch.nn.Module, metaclass=ABCMeta):
                 out = self.forward_torch(t(p), t(go), t(bp), t(tr), rotation=rotation, vertices=vertices,
                                          validate=False)
             return BodyOutput(self._numpy(out["joints"]), self._numpy(out["coco17"]),
-                              self._numpy(out["vertices"]) if vertices else None)
+                              self._numpy(out["vertices"]) if vertices else None,
+                              self._numpy(out["bone_poses"]) if "bone_poses" in out else None)
         T = int(np.broadcast_shapes(go.shape[:1], bp.shape[:1], tr.shape[:1])[0])
         go = np.broadcast_to(go, (T,) + go.shape[1:])
         bp = np.broadcast_to(bp, (T,) + bp.shape[1:])
         tr = np.broadcast_to(tr, (T, 3))
-        parts: dict[str, list[np.ndarray]] = {"joints": [], "coco17": [], "vertices": []}
+        parts: dict[str, list[np.ndarray]] = {"joints": [], "coco17": [], "vertices": [], "bone_poses": []}
         with torch.no_grad():
             for s in range(0, T, chunk):
                 sl = slice(s, s + chunk)
@@ -345,6 +356,7 @@ class BodyModel(torch.nn.Module, metaclass=ABCMeta):
         return BodyOutput(
             np.concatenate(parts["joints"]), np.concatenate(parts["coco17"]),
             np.concatenate(parts["vertices"]) if vertices else None,
+            np.concatenate(parts["bone_poses"]) if parts["bone_poses"] else None,
         )
 
     def rest_sole_z(self, phenotype) -> np.ndarray:
