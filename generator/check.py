@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from hcm.errors import FormatError
+from hcm.errors import FormatError, HCMInputError
 from hcm.io.dataset import Dataset, SequenceGT, read_sequence
 from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
 from hcm.io.scene import STATIC_SCENE_FILE, read_static_scene
@@ -34,6 +34,9 @@ MAX_JOINTS_WORLD_ERROR = 1e-6  # m
 MAX_INTRINSICS_DRIFT = 1e-6  # px
 MIN_DOLLY_FOCAL_RATIO = 1.5
 MAX_USD_CAMERA_ERROR = 1e-3  # px
+#: USD stores float32: a vertex 30 m from the origin is rounded by up to 2e-6 m, the joint rotations by
+#: about 1e-7 rad (docs/usd.md); 0.1 mm is far above both and far below any real posing error.
+MAX_USD_BODY_ERROR = 1e-4  # m
 MIN_CAMERA_ABOVE_TERRAIN = 0.0  # m: no camera centre below the ground under it
 MAX_CAMERA_OUTSIDE_SCENE = 0.0  # m: no camera centre beyond the scene's ground extent
 
@@ -298,10 +301,8 @@ def _undecodable(failures: list[str], kind: str, problems: list[str], n_checked:
     return len(problems)
 
 
-def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
-    """Largest pixel distance between the USD camera's projection (through Gf.Camera's frustum)
-    and camera.npz's, over a few probe points in front of the camera at the checked frames."""
-    from pxr import Usd, UsdGeom
+def _open_usd(path: Path):
+    from pxr import Usd
 
     try:
         stage = Usd.Stage.Open(str(path))
@@ -310,6 +311,14 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
                           + " ".join(str(exc).split())[:200]) from None
     if stage is None:
         raise FormatError(path, None, "a USD stage", "unreadable")
+    return stage
+
+
+def _usd_camera_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> float:
+    """Largest pixel distance between the USD camera's projection (through Gf.Camera's frustum)
+    and camera.npz's, over a few probe points in front of the camera at the checked frames."""
+    from pxr import UsdGeom
+
     prim = stage.GetPrimAtPath("/World/Camera")
     if not prim or not prim.IsA(UsdGeom.Camera):
         raise FormatError(path, "/World/Camera", "a UsdGeom.Camera prim", "none")
@@ -329,6 +338,38 @@ def _usd_camera_error(path: Path, seq: SequenceGT, frames: np.ndarray) -> float:
         ndc = Xh[:, :2] / Xh[:, 3:]
         uv_usd = np.stack([(ndc[:, 0] + 1) / 2 * W - 0.5, (1 - ndc[:, 1]) / 2 * H - 0.5], axis=-1)
         err = max(err, float(np.max(np.abs(uv_usd - uv[0]))))
+    return err
+
+
+def _usd_body_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> float | None:
+    """Largest distance (m) between each person's vertices as USD poses them (UsdSkel skinning, or the
+    point cache) and :mod:`hcm.body`'s from people.npz's shape and pose, at the checked frames where the
+    person is present; None where the body model is not Anny (SMPL needs the user's files)."""
+    from generator.usd_export import KIND_SCOPES, posed_points
+
+    if seq.meta.get("body_model", "anny") != "anny":
+        return None
+    from hcm.body import get_body_model
+
+    body = get_body_model("anny")
+    err = 0.0
+    for p in seq.people:
+        rows = np.searchsorted(p.frames, frames)
+        keep = (rows < len(p.frames)) & (p.frames[np.minimum(rows, len(p.frames) - 1)] == frames)
+        if not keep.any():
+            continue
+        r, ts = rows[keep], frames[keep]
+        verts = body.forward(p.phenotype, p.global_orient[r], p.body_pose[r], p.transl[r]).vertices
+        prim_path = f"{KIND_SCOPES['person']}/person_{p.index}"
+        for v, t in zip(verts, ts):
+            try:
+                usd = posed_points(stage, prim_path, float(t))
+            except HCMInputError as exc:
+                raise FormatError(path, prim_path, "a posable person (a UsdSkel body or a point cache)",
+                                  str(exc)) from None
+            if usd.shape != v.shape:
+                raise FormatError(path, prim_path, f"{len(v)} vertices", f"{len(usd)}")
+            err = max(err, float(np.max(np.abs(usd - v))))
     return err
 
 
@@ -520,15 +561,22 @@ def check_sequence(seq_dir: str | Path, *, stride: int = 1) -> SequenceCheck:
         problems += 1
         failures.append(f"format: {STATIC_SCENE_FILE} holds scene {scene.id!r}, spec.json scene {spec_id!r}")
     usd = seq_dir / "scene.usdc"
-    usd_err = []
+    usd_err, body_err, body_measured = [], [], True
     if usd.is_file():
+        probe = frames[:: max(1, len(frames) // 5)]
         try:
-            usd_err = [_usd_camera_error(usd, seq, frames[:: max(1, len(frames) // 5)])]
+            stage = _open_usd(usd)
+            usd_err = [_usd_camera_error(usd, stage, seq, probe)]
+            one = _usd_body_error(usd, stage, seq, probe)
+            body_measured = one is not None
+            body_err = [one] if one is not None else []
         except FormatError as exc:  # a damaged scene.usdc fails the format check; its figure is not measured
             problems += 1
-            failures.append(f"format: scene.usdc: expected {exc.expected}, got {exc.got}")
+            where = f" {exc.key}" if exc.key else ""
+            failures.append(f"format: scene.usdc{where}: expected {exc.expected}, got {exc.got}")
     figs["format_problems"] = Figure(float(problems), 0.0, "<=", "count", len(frames))
     figs["usd_camera_error_px"] = _max(usd_err, MAX_USD_CAMERA_ERROR)
+    figs["usd_body_error_m"] = _max(body_err, MAX_USD_BODY_ERROR if body_measured else None)
     figs["own_mask_share"] = _share(n_own, n_vis, MIN_OWN_MASK_SHARE, ">=")
     figs["depth_agree_share"] = _share(n_depth_ok, n_vis, MIN_DEPTH_AGREE_SHARE, ">=")
     figs["floating_share"] = _share(n_floating, n_inside, MAX_FLOATING_SHARE, "<=")

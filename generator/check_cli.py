@@ -27,6 +27,7 @@ COLUMNS = {
     "intrinsics_drift_px": "K drift",
     "dolly_zoom_focal_ratio": "f max/min",
     "usd_camera_error_px": "usd px",
+    "usd_body_error_m": "usd body m",
     "camera_above_terrain_m": "cam above m",
     "camera_outside_scene_m": "cam outside m",
 }

@@ -95,7 +95,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-rgb", action="store_true",
                     help="no RGB frames: ground truth, masks and depth only (the same ground truth; enough for "
                          "simulated perception and the benchmark scripts, not for a method that reads images)")
-    ap.add_argument("--no-usd", action="store_true", help="skip scene.usdc (it is large: the bodies' point caches)")
+    ap.add_argument("--no-usd", action="store_true", help="skip scene.usdc (the scene, the camera and the bodies as UsdSkel)")
     ap.add_argument("--from-spec", help="render exactly the sequence a spec.json describes (its user scene and "
                     "motion files are looked for beside it, then in the folders of HCM_ASSET_PATH)")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")

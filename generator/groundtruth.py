@@ -104,7 +104,8 @@ def terrain_contacts(joints: np.ndarray, fps: float, rest_joints: np.ndarray, so
 @dataclass
 class BodyTrack:
     """What the spec gives of one person (world frame): shape, motion, HCM-24 joints ``(T, 24, 3)``,
-    COCO-17 keypoints ``(T, 17, 3)``, mesh vertices ``(T, V, 3)`` and contacts ``(T, 24)``."""
+    COCO-17 keypoints ``(T, 17, 3)``, mesh vertices ``(T, V, 3)``, contacts ``(T, 24)`` and, for a model
+    with a rig (Anny), its bone world poses ``(T, J, 4, 4)`` (what ``scene.usdc``'s UsdSkel bodies hold)."""
 
     phenotype: np.ndarray
     global_orient: np.ndarray
@@ -114,34 +115,62 @@ class BodyTrack:
     coco17_world: np.ndarray
     vertices: np.ndarray
     contacts: np.ndarray
+    bone_poses: np.ndarray | None = None
+
+
+class FrameLabeler:
+    """The per-frame labels (``joint_visible``, ``bbox``, mask pixel counts) of every person, made from each
+    frame's instance mask and depth as the render loop holds them (:meth:`add`, the renderer's
+    ``on_labels`` callback), so that no frame is read back from disk; person ``i`` has instance id ``i + 1``."""
+
+    def __init__(self, bodies: list[BodyTrack], camera: CameraTrack):
+        K, R, t = camera.K, camera.R_cw, camera.t_cw
+        self.n_frames = camera.n_frames
+        self.proj = [project(b.joints_world, K, R, t) for b in bodies]
+        self.visible = [np.zeros(b.joints_world.shape[:2], dtype=bool) for b in bodies]
+        self.bbox = [np.zeros((self.n_frames, 4)) for _ in bodies]
+        self.pixels = np.zeros((self.n_frames, len(bodies)), dtype=np.int64)
+        self.labelled = np.zeros(self.n_frames, dtype=bool)
+
+    def add(self, f: int, mask: np.ndarray, depth: np.ndarray) -> None:
+        """Label frame ``f`` from its ``mask (H, W)`` uint16 ids and planar ``depth (H, W)``."""
+        for i, (uv, z) in enumerate(self.proj):
+            self.visible[i][f] = joint_visibility(uv[f], z[f], mask, depth, i + 1)
+            self.bbox[i][f], self.pixels[f, i] = mask_box(mask, i + 1)
+        self.labelled[f] = True
+
+
+def ground_truth_from_labels(bodies: list[BodyTrack], camera: CameraTrack, labels: FrameLabeler,
+                             unoccluded_pixels: np.ndarray, *, width: int, height: int) -> list[PersonGT]:
+    """Every key of ``people.npz`` for every person, from the frames' ``labels`` and ``unoccluded_pixels
+    (T, P)``, the solo pixel counts of the renderer (``visible_fraction`` = mask pixels / solo pixels)."""
+    K, R, t = camera.K, camera.R_cw, camera.t_cw
+    if not labels.labelled.all():
+        raise RuntimeError(f"frames {np.flatnonzero(~labels.labelled)[:5].tolist()}… were never labelled")
+    solo = np.asarray(unoccluded_pixels, dtype=np.int64)
+    over = np.argwhere(labels.pixels > solo)
+    if len(over):  # the solo pass must cover every pixel the person shows
+        f, i = map(int, over[0])
+        raise RuntimeError(f"person {i}, frame {f}: {labels.pixels[f, i]} mask pixels but {solo[f, i]} when "
+                           "rendered alone; the renderer's passes disagree")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(solo > 0, labels.pixels / np.maximum(solo, 1), 0.0)
+    return [PersonGT(index=i, frames=np.arange(labels.n_frames), phenotype=np.asarray(b.phenotype, dtype=np.float64),
+                     global_orient=b.global_orient, body_pose=b.body_pose, transl=b.transl,
+                     joints_world=b.joints_world, joints_2d=labels.proj[i][0], joint_visible=labels.visible[i],
+                     bbox=labels.bbox[i], bbox_full=full_boxes(b.vertices, K, R, t, width, height),
+                     visible_fraction=frac[:, i].copy(), keypoints_coco_2d=project(b.coco17_world, K, R, t)[0],
+                     contacts=b.contacts)
+            for i, b in enumerate(bodies)]
 
 
 def sequence_ground_truth(bodies: list[BodyTrack], camera: CameraTrack, masks, depths,
                           unoccluded_pixels: np.ndarray, *, width: int, height: int) -> list[PersonGT]:
-    """Every key of ``people.npz`` for every person (person ``i`` has instance id ``i + 1``).
-
-    ``masks`` and ``depths``: per-frame ``(H, W)`` arrays, indexable by frame (lists or lazy readers; each
-    frame is read once); ``unoccluded_pixels (T, P)``: the solo pixel counts of the renderer.
-    """
-    K, R, t = camera.K, camera.R_cw, camera.t_cw
-    T = camera.n_frames
-    proj = [project(b.joints_world, K, R, t) for b in bodies]
-    visible = [np.zeros(b.joints_world.shape[:2], dtype=bool) for b in bodies]
-    bbox = [np.zeros((T, 4)) for _ in bodies]
-    frac = [np.zeros(T) for _ in bodies]
-    for f in range(T):
-        mask, depth = masks[f], depths[f]
-        for i, (uv, z) in enumerate(proj):
-            visible[i][f] = joint_visibility(uv[f], z[f], mask, depth, i + 1)
-            bbox[i][f], n = mask_box(mask, i + 1)
-            solo = int(unoccluded_pixels[f, i])
-            if n > solo:  # the solo pass must cover every pixel the person shows
-                raise RuntimeError(f"person {i}, frame {f}: {n} mask pixels but {solo} when rendered alone; "
-                                   "the renderer's passes disagree")
-            frac[i][f] = n / solo if solo else 0.0
-    return [PersonGT(index=i, frames=np.arange(T), phenotype=np.asarray(b.phenotype, dtype=np.float64),
-                     global_orient=b.global_orient, body_pose=b.body_pose, transl=b.transl,
-                     joints_world=b.joints_world, joints_2d=proj[i][0], joint_visible=visible[i], bbox=bbox[i],
-                     bbox_full=full_boxes(b.vertices, K, R, t, width, height), visible_fraction=frac[i],
-                     keypoints_coco_2d=project(b.coco17_world, K, R, t)[0], contacts=b.contacts)
-            for i, b in enumerate(bodies)]
+    """Every key of ``people.npz`` for every person (person ``i`` has instance id ``i + 1``) from frames
+    already rendered: ``masks`` and ``depths``, per-frame ``(H, W)`` arrays indexable by frame (lists or
+    lazy readers; each frame is read once); ``unoccluded_pixels (T, P)``: the solo pixel counts of the
+    renderer. The generator labels in its render loop instead (:class:`FrameLabeler`): the same values."""
+    labels = FrameLabeler(bodies, camera)
+    for f in range(camera.n_frames):
+        labels.add(f, masks[f], depths[f])
+    return ground_truth_from_labels(bodies, camera, labels, unoccluded_pixels, width=width, height=height)

@@ -25,12 +25,12 @@ from typing import Callable
 import numpy as np
 
 from generator.scenes import Lighting
-from generator.groundtruth import BodyTrack, sequence_ground_truth, terrain_contacts
+from generator.groundtruth import BodyTrack, FrameLabeler, ground_truth_from_labels, terrain_contacts
 from generator.scenes.static import static_scene
 from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
 from hcm.body import get_body_model
 from hcm.io.dataset import SequenceGT, write_sequence
-from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path, read_depth_exr, read_mask_png
+from hcm.io.frames import DEPTH_DIR, MASK_DIR, RGB_DIR, frame_path
 from hcm.io.scene import STATIC_SCENE_FILE, write_static_scene
 
 GENERATOR_VERSION = "0.4.0"
@@ -64,7 +64,7 @@ def body_tracks(content: SequenceContent) -> list[BodyTrack]:
         contacts = terrain_contacts(fw.joints, content.spec.fps, body.rest_joints(p.phenotype),
                                     float(body.rest_sole_z(p.phenotype)), content.scene.terrain_height)
         out.append(BodyTrack(p.phenotype, p.global_orient, p.body_pose, p.transl, fw.joints, fw.coco17,
-                             fw.vertices.astype(np.float32), contacts))
+                             fw.vertices.astype(np.float32), contacts, fw.bone_poses))
     return out
 
 
@@ -109,17 +109,6 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
     return RenderJob(spec.width, spec.height, cam.K, cam.R_cw, cam.t_cw, meshes,
                      world_color=tuple(lighting.sky_horizon_color), textures=textures, lighting=lighting,
                      quality=quality, samples=samples, denoise=denoise)
-
-
-class _Frames:
-    """Lazy per-frame reader (``frames[i]``) of a sequence's masks or depth."""
-
-    def __init__(self, seq_dir: Path, kind: str):
-        self.seq_dir, self.kind = seq_dir, kind
-        self.read = read_mask_png if kind == MASK_DIR else read_depth_exr
-
-    def __getitem__(self, i: int) -> np.ndarray:
-        return self.read(frame_path(self.seq_dir, self.kind, i))
 
 
 def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True) -> dict:
@@ -173,13 +162,14 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     tmp.mkdir()
     job = build_render_job(content, bodies, quality=quality, samples=samples, denoise=denoise)
     lap("render_job")
-    result = render(job, tmp, on_frame=on_frame, rgb=rgb)
+    labels = FrameLabeler(bodies, content.camera)  # labelled in the render loop: no frame is read back
+    result = render(job, tmp, on_frame=on_frame, on_labels=labels.add, rgb=rgb)
     timings["render_calls"] = float(result.render_seconds)
     timings.update(rgb_pass=float(result.rgb_seconds), id_pass=float(result.id_seconds),
                    solo_passes=float(result.solo_seconds))
     lap("render")
-    people = sequence_ground_truth(bodies, content.camera, _Frames(tmp, MASK_DIR), _Frames(tmp, DEPTH_DIR),
-                                   result.unoccluded_pixels, width=spec.width, height=spec.height)
+    people = ground_truth_from_labels(bodies, content.camera, labels, result.unoccluded_pixels, width=spec.width,
+                                      height=spec.height)
     seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb), content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)
@@ -187,7 +177,7 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     write_static_scene(tmp / STATIC_SCENE_FILE, static_scene(content.scene))
     lap("ground_truth")
     if usd:
-        write_usd(tmp / "scene.usdc", job, fps=spec.fps)
+        write_usd(tmp / "scene.usdc", job, bodies, body_model=spec.body_model, fps=spec.fps)
         lap("usd")
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
@@ -202,15 +192,28 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     return SequenceResult(final, timings, device=str(result.device))
 
 
-def write_usd(path: Path, job, *, fps: float) -> None:
-    """``scene.usdc`` of a render job: static scene meshes, animated bodies, the animated camera."""
-    from generator.usd_export import UsdMesh, write_scene_usd
+def write_usd(path: Path, job, bodies: list[BodyTrack], *, body_model: str, fps: float) -> None:
+    """``scene.usdc`` of a render job: static scene meshes, the camera, and person ``i`` (the job's
+    instance ``i + 1``) as a UsdSkel body from ``bodies[i]``'s rig and bone poses, or as a point cache of
+    its vertices for a model without a rig (docs/usd.md)."""
+    from generator.usd_export import UsdMesh, UsdSkinnedBody, write_scene_usd
 
-    meshes = [UsdMesh(m.name, np.asarray(m.faces), np.asarray(m.vertices), np.asarray(m.color, dtype=np.float64),
-                      "person" if m.instance_id > 0 else ("terrain" if m.name == "terrain" or m.name.startswith("ground_")
-                                                  else "obstacle"))
-              for m in job.meshes]
-    write_scene_usd(path, meshes=meshes, K=job.K, R_cw=job.R_cw, t_cw=job.t_cw, width=job.width,
+    model = get_body_model(body_model)
+    meshes, skinned = [], []
+    for m in job.meshes:
+        if m.instance_id > 0:
+            b = bodies[m.instance_id - 1]
+            rig = model.rig(b.phenotype) if b.bone_poses is not None else None
+            if rig is not None:
+                extent = np.stack([b.vertices.min(axis=1), b.vertices.max(axis=1)], axis=1)
+                skinned.append(UsdSkinnedBody(m.name, rig, b.bone_poses, np.asarray(m.color, dtype=np.float64),
+                                              extent))
+                continue
+        kind = ("person" if m.instance_id > 0 else
+                "terrain" if m.name == "terrain" or m.name.startswith("ground_") else "obstacle")
+        meshes.append(UsdMesh(m.name, np.asarray(m.faces), np.asarray(m.vertices),
+                              np.asarray(m.color, dtype=np.float64), kind))
+    write_scene_usd(path, meshes=meshes, bodies=skinned, K=job.K, R_cw=job.R_cw, t_cw=job.t_cw, width=job.width,
                     height=job.height, fps=fps)
 
 

@@ -1,5 +1,8 @@
 """``scene.usdc`` of a sequence: terrain, obstacles, animated bodies and the animated camera.
 
+Bodies with a rig (:class:`UsdSkinnedBody`, Anny's) are UsdSkel skeletons: the rest mesh, its skin
+weights and the bind poses once, a joint animation per frame; other animated meshes are point caches.
+
 The OpenCV camera of the dataset (docs/conventions.md) is converted here, at the USD boundary; the
 formulas are in docs/usd.md. Time code = frame index; the stage is Z-up, in metres.
 """
@@ -13,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hcm.body.rig import BodyRig, local_poses
 from hcm.conventions import principal_point_unshifted
 from hcm.errors import HCMInputError
 from hcm.geometry import camera_centers
@@ -37,6 +41,19 @@ class UsdMesh:
     vertices: np.ndarray
     color: np.ndarray
     kind: str
+
+
+@dataclass
+class UsdSkinnedBody:
+    """One person as a UsdSkel body: the ``rig`` (:class:`hcm.body.rig.BodyRig`) posed by
+    ``bone_poses (T, J, 4, 4)`` (world, column-vector), ``color (3,)`` linear RGB. ``extent (T, 2, 3)``,
+    the posed mesh's min and max corner per frame, is written as the body's bounds."""
+
+    name: str
+    rig: BodyRig
+    bone_poses: np.ndarray
+    color: np.ndarray
+    extent: np.ndarray
 
 
 def opencv_to_usd_camera(K: np.ndarray, width: int, height: int, *,
@@ -73,8 +90,8 @@ def camera_to_world_usd(R_cw: np.ndarray, t_cw: np.ndarray) -> np.ndarray:
     return M
 
 
-def _check_inputs(meshes: Sequence[UsdMesh], K: np.ndarray, R_cw: np.ndarray, t_cw: np.ndarray,
-                  width: int, height: int, fps: float) -> int:
+def _check_inputs(meshes: Sequence[UsdMesh], bodies: Sequence[UsdSkinnedBody], K: np.ndarray, R_cw: np.ndarray,
+                  t_cw: np.ndarray, width: int, height: int, fps: float) -> int:
     T = K.shape[0] if K.ndim == 3 else -1
     if K.shape != (T, 3, 3) or T < 1:
         raise HCMInputError(f"write_scene_usd: K: expected shape (T, 3, 3), got {K.shape}")
@@ -103,6 +120,20 @@ def _check_inputs(meshes: Sequence[UsdMesh], K: np.ndarray, R_cw: np.ndarray, t_
         key = (m.kind, m.name)
         if key in names:
             raise HCMInputError(f"write_scene_usd: mesh name {m.name!r} repeated under {KIND_SCOPES[m.kind]}")
+        names.add(key)
+    for b in bodies:
+        J = len(b.rig.bone_names)
+        if np.shape(b.bone_poses) != (T, J, 4, 4):
+            raise HCMInputError(f"write_scene_usd: body {b.name!r}: bone_poses: expected ({T}, {J}, 4, 4), "
+                                f"got {np.shape(b.bone_poses)}")
+        if np.shape(b.extent) != (T, 2, 3):
+            raise HCMInputError(f"write_scene_usd: body {b.name!r}: extent: expected ({T}, 2, 3), "
+                                f"got {np.shape(b.extent)}")
+        if np.shape(b.color) != (3,):
+            raise HCMInputError(f"write_scene_usd: body {b.name!r}: color: expected (3,), got {np.shape(b.color)}")
+        key = ("person", b.name)
+        if key in names:
+            raise HCMInputError(f"write_scene_usd: mesh name {b.name!r} repeated under {KIND_SCOPES['person']}")
         names.add(key)
     return T
 
@@ -136,6 +167,74 @@ def _add_mesh(stage, mesh: UsdMesh) -> None:
             extent.Set(_extent(frame), float(t))
 
 
+def _usd_matrices(M: np.ndarray):
+    """Column-vector transforms ``(N, 4, 4)`` as USD's row-vector ``Vt.Matrix4dArray``."""
+    from pxr import Vt
+
+    return Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(np.swapaxes(M, -1, -2), dtype=np.float64))
+
+
+def joint_paths(names: Sequence[str], parents: np.ndarray) -> list[str]:
+    """UsdSkel joint paths (``root/pelvis_L/…``) of bones ``names`` with ``parents`` (-1 at the root)."""
+    from pxr import Tf
+
+    paths: list[str] = []
+    for name, parent in zip(names, parents):
+        own = Tf.MakeValidIdentifier(name)
+        paths.append(own if parent < 0 else f"{paths[parent]}/{own}")
+    if len(set(paths)) != len(paths):
+        raise HCMInputError("write_scene_usd: bone names: expected distinct names once made USD identifiers")
+    return paths
+
+
+def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
+    """``/World/People/<name>``: a SkelRoot holding ``Skeleton`` (bind and rest poses), ``Animation``
+    (per-frame joint transforms, the root's in the world) and ``Mesh`` (the rest mesh, its skin)."""
+    from pxr import Gf, Sdf, Tf, UsdGeom, UsdSkel, Vt
+
+    rig = body.rig
+    root_path = f"{KIND_SCOPES['person']}/{Tf.MakeValidIdentifier(body.name)}"
+    root = UsdSkel.Root.Define(stage, root_path)
+    root.GetPrim().CreateAttribute("hcm:kind", Sdf.ValueTypeNames.String, custom=True).Set("person")
+    extent = root.CreateExtentAttr()
+    for t, (lo, hi) in enumerate(np.asarray(body.extent, dtype=np.float64)):
+        extent.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(t))
+    joints = Vt.TokenArray(joint_paths(rig.bone_names, rig.bone_parents))
+
+    skel = UsdSkel.Skeleton.Define(stage, f"{root_path}/Skeleton")
+    skel.CreateJointsAttr(joints)
+    skel.CreateJointNamesAttr(Vt.TokenArray(list(rig.bone_names)))
+    skel.CreateBindTransformsAttr(_usd_matrices(rig.bind_poses))
+    skel.CreateRestTransformsAttr(_usd_matrices(local_poses(rig.bind_poses, rig.bone_parents)))
+
+    anim = UsdSkel.Animation.Define(stage, f"{root_path}/Animation")
+    anim.CreateJointsAttr(joints)
+    anim.CreateTranslationsAttr()
+    anim.CreateRotationsAttr()
+    anim.CreateScalesAttr()
+    for t, local in enumerate(local_poses(body.bone_poses, rig.bone_parents)):
+        anim.SetTransforms(_usd_matrices(local), float(t))
+    UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+
+    mesh = UsdGeom.Mesh.Define(stage, f"{root_path}/Mesh")
+    faces = np.ascontiguousarray(rig.faces, dtype=np.int32)
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.reshape(-1)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, body.color))]))
+    rest = np.ascontiguousarray(rig.rest_vertices, dtype=np.float32)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
+    mesh.CreateExtentAttr(_extent(rest))
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    k = rig.skin_indices.shape[1]
+    binding.CreateJointIndicesPrimvar(False, k).Set(
+        Vt.IntArray.FromNumpy(np.ascontiguousarray(rig.skin_indices, dtype=np.int32).reshape(-1)))
+    binding.CreateJointWeightsPrimvar(False, k).Set(
+        Vt.FloatArray.FromNumpy(np.ascontiguousarray(rig.skin_weights, dtype=np.float32).reshape(-1)))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
 def _add_camera(stage, K: np.ndarray, R_cw: np.ndarray, t_cw: np.ndarray, width: int, height: int,
                 clipping: tuple[float, float]) -> None:
     from pxr import Gf, Sdf, UsdGeom
@@ -163,9 +262,11 @@ def _add_camera(stage, K: np.ndarray, R_cw: np.ndarray, t_cw: np.ndarray, width:
 
 def write_scene_usd(path: str | Path, *, meshes: Sequence[UsdMesh], K: np.ndarray, R_cw: np.ndarray,
                     t_cw: np.ndarray, width: int, height: int, fps: float,
+                    bodies: Sequence[UsdSkinnedBody] = (),
                     clipping: tuple[float, float] = (0.05, 1000.0)) -> None:
-    """Write ``scene.usdc``: meshes under ``/World/{Terrain,Obstacles,People}``, the camera at
-    ``/World/Camera``; ``K (T, 3, 3)``, ``R_cw (T, 3, 3)``, ``t_cw (T, 3)`` as in camera.npz.
+    """Write ``scene.usdc``: meshes under ``/World/{Terrain,Obstacles,People}``, UsdSkel ``bodies``
+    under ``/World/People``, the camera at ``/World/Camera``; ``K (T, 3, 3)``, ``R_cw (T, 3, 3)``,
+    ``t_cw (T, 3)`` as in camera.npz.
 
     Written to a temporary ``.usdc`` name in the same folder and renamed, so a killed run never
     leaves half a file.
@@ -174,7 +275,7 @@ def write_scene_usd(path: str | Path, *, meshes: Sequence[UsdMesh], K: np.ndarra
 
     path = Path(path)
     K, R_cw, t_cw = (np.asarray(a, dtype=np.float64) for a in (K, R_cw, t_cw))
-    T = _check_inputs(meshes, K, R_cw, t_cw, width, height, fps)
+    T = _check_inputs(meshes, bodies, K, R_cw, t_cw, width, height, fps)
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -184,11 +285,14 @@ def write_scene_usd(path: str | Path, *, meshes: Sequence[UsdMesh], K: np.ndarra
     stage.SetFramesPerSecond(float(fps))
     world = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(world.GetPrim())
+    kinds = {m.kind for m in meshes} | ({"person"} if bodies else set())
     for kind, scope in KIND_SCOPES.items():
-        if any(m.kind == kind for m in meshes):
+        if kind in kinds:
             UsdGeom.Scope.Define(stage, scope)
     for mesh in meshes:
         _add_mesh(stage, mesh)
+    for body in bodies:
+        _add_skinned_body(stage, body)
     _add_camera(stage, K, R_cw, t_cw, width, height, clipping)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.usdc")
@@ -201,5 +305,36 @@ def write_scene_usd(path: str | Path, *, meshes: Sequence[UsdMesh], K: np.ndarra
         raise
 
 
-__all__ = ["CAMERA_PATH", "HORIZONTAL_APERTURE", "KIND_SCOPES", "UsdMesh", "camera_to_world_usd",
-           "opencv_to_usd_camera", "write_scene_usd"]
+def posed_points(stage, prim_path: str, time: float) -> np.ndarray:
+    """World vertices ``(V, 3)`` of the mesh or UsdSkel body at ``prim_path`` at time code ``time``, read
+    back as a USD reader poses them (``UsdSkel.SkinningQuery.ComputeSkinnedPoints`` for a SkelRoot, the
+    point cache of a mesh); float64 of USD's float32."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    prim = stage.GetPrimAtPath(prim_path)
+    if not prim:
+        raise HCMInputError(f"{prim_path}: no such prim")
+    if prim.IsA(UsdGeom.Mesh):
+        return np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(time), dtype=np.float64)
+    if not prim.IsA(UsdSkel.Root):
+        raise HCMInputError(f"{prim_path}: expected a Mesh or a SkelRoot, got {prim.GetTypeName()!r}")
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(prim)
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    bindings = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
+    if len(bindings) != 1 or len(bindings[0].GetSkinningTargets()) != 1:
+        raise HCMInputError(f"{prim_path}: expected one skeleton skinning one mesh")
+    binding = bindings[0]
+    xforms = cache.GetSkelQuery(binding.GetSkeleton()).ComputeSkinningTransforms(time)
+    target = binding.GetSkinningTargets()[0]
+    points = UsdGeom.Mesh(target.GetPrim()).GetPointsAttr().Get(time)
+    if xforms is None or points is None or not target.ComputeSkinnedPoints(xforms, points, time):
+        raise HCMInputError(f"{prim_path}: UsdSkel could not pose the body at time {time}")
+    # Skinned points are in the skeleton's space; its (identity here) transform takes them to the world.
+    to_world = np.array(UsdGeom.Xformable(binding.GetSkeleton().GetPrim()).ComputeLocalToWorldTransform(time))
+    p = np.asarray(points, dtype=np.float64)
+    return p @ to_world[:3, :3] + to_world[3, :3]
+
+
+__all__ = ["CAMERA_PATH", "HORIZONTAL_APERTURE", "KIND_SCOPES", "UsdMesh", "UsdSkinnedBody", "camera_to_world_usd",
+           "joint_paths", "opencv_to_usd_camera", "posed_points", "write_scene_usd"]

@@ -14,7 +14,7 @@ from PIL import Image
 
 from generator.check import CheckReport, check_dataset, pinhole_project, pixel_of
 from generator.check_cli import main
-from generator.usd_export import write_scene_usd
+from generator.usd_export import UsdMesh, UsdSkinnedBody, write_scene_usd
 from hcm.body import get_body_model
 from hcm.fixtures import make_sequence
 from hcm.geometry import axis_angle_to_matrix, project_points
@@ -89,13 +89,30 @@ def _write_sequence(seq_dir: Path, rng: np.random.Generator, heuristic: str) -> 
         write_mask_png(frame_path(seq_dir, "masks", t), mask)
         Image.fromarray(np.full((H, W, 3), 128, dtype=np.uint8)).save(frame_path(seq_dir, "rgb", t))
     write_sequence(seq_dir, seq)
-    write_scene_usd(seq_dir / "scene.usdc", meshes=[], K=K, R_cw=seq.camera.R_cw, t_cw=seq.camera.t_cw,
-                    width=W, height=H, fps=seq.fps)
+    _write_usd(seq_dir, seq, K)
     # hcm-check reads only the scene of the spec (the terrain under the camera): ground 100 m down.
     scene = Scene("flat", "plaza", (-50.0, -50.0, 50.0, 50.0), Terrain(base=-100.0), Material("asphalt", (0.3,) * 3,
                   (0.4,) * 3, 1.0, 0.5, 0), [], Lighting((0, 0, 1.0), 1.0, (1,) * 3, (1,) * 3, (1,) * 3, 1.0),
                   NavGrid((-50.0, -50.0), 1.0, np.ones((2, 2), bool)))
     write_json(seq_dir / "spec.json", {"schema": "hcm-spec/1", "heuristic": heuristic, "scene": scene.to_dict()})
+
+
+def _write_usd(seq_dir: Path, seq, K: np.ndarray, *, shift: float = 0.0) -> None:
+    """scene.usdc as the generator writes it: person 0 a UsdSkel body, person 1 a point cache (the
+    fallback of a model without a rig), both moved by ``shift`` metres along x."""
+    body = get_body_model("anny")
+    meshes, bodies = [], []
+    for p in seq.people:
+        # The USD holds every frame; outside the person's frames, its nearest pose.
+        rows = np.clip(np.searchsorted(p.frames, np.arange(T)), 0, len(p.frames) - 1)
+        out = body.forward(p.phenotype, p.global_orient[rows], p.body_pose[rows], p.transl[rows] + [shift, 0.0, 0.0])
+        if p.index == 0:
+            extent = np.stack([out.vertices.min(1), out.vertices.max(1)], axis=1)
+            bodies.append(UsdSkinnedBody("person_0", body.rig(p.phenotype), out.bone_poses, np.full(3, 0.5), extent))
+        else:
+            meshes.append(UsdMesh(f"person_{p.index}", body.faces, out.vertices, np.full(3, 0.5), "person"))
+    write_scene_usd(seq_dir / "scene.usdc", meshes=meshes, bodies=bodies, K=K, R_cw=seq.camera.R_cw,
+                    t_cw=seq.camera.t_cw, width=W, height=H, fps=seq.fps)
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +152,7 @@ def test_pristine_dataset_passes(pristine, tmp_path, capsys):
     assert total["label_agreement"].value == 1.0
     assert total["joints_world_error_m"].value < 1e-6
     assert total["usd_camera_error_px"].value < 1e-3
+    assert total["usd_body_error_m"].value < 1e-5 and total["usd_body_error_m"].count == 2
     dolly = report.sequences[1].figures["dolly_zoom_focal_ratio"]
     assert dolly.threshold == 1.5 and dolly.value == pytest.approx(2.0)
     assert report.to_dict() == CheckReport.from_dict(report.to_dict()).to_dict()
@@ -166,6 +184,27 @@ def test_shifted_principal_point_fails_projection(dataset):
     assert fig.value == pytest.approx(3.0, abs=1e-6) and not fig.passed
     assert "usd_camera_error_px" in _failed(report)  # the USD camera still has the old K
     assert report.sequences[1].ok
+
+
+def test_moved_usd_body_fails(dataset):
+    """A scene.usdc whose bodies stand 1 mm off their people.npz pose fails usd_body_error_m (by 1 mm),
+    through the UsdSkel body and the point cache alike."""
+    seq = read_sequence(dataset / "seq_00000")
+    _write_usd(dataset / "seq_00000", seq, seq.camera.K, shift=1e-3)
+    report = check_dataset(dataset)
+    fig = report.sequences[0].figures["usd_body_error_m"]
+    assert fig.value == pytest.approx(1e-3, abs=2e-5) and not fig.passed
+    assert _failed(report) == {"usd_body_error_m"} and report.sequences[1].ok
+
+
+def test_usd_without_a_person_fails_format(dataset):
+    seq = read_sequence(dataset / "seq_00000")
+    write_scene_usd(dataset / "seq_00000" / "scene.usdc", meshes=[], K=seq.camera.K, R_cw=seq.camera.R_cw,
+                    t_cw=seq.camera.t_cw, width=W, height=H, fps=seq.fps)
+    report = check_dataset(dataset)
+    assert any("format: scene.usdc /World/People/person_0: expected a posable person" in f
+               for f in report.sequences[0].failures)
+    assert report.sequences[0].figures["usd_body_error_m"].value is None
 
 
 def test_flipped_visibility_label_fails(dataset):
@@ -266,7 +305,8 @@ def test_a_corrupt_usd_fails_the_format_check_and_corrupt_ground_truth_exits_2(d
 
 def test_changed_pose_fails_body_model_check(dataset):
     _rewrite_npz(dataset / "seq_00001" / "people.npz", p1_body_pose=lambda bp: bp + 0.1)
-    assert _failed(check_dataset(dataset)) == {"joints_world_error_m"}
+    # The stored joints, and the bodies scene.usdc poses, no longer follow the pose.
+    assert _failed(check_dataset(dataset)) == {"joints_world_error_m", "usd_body_error_m"}
 
 
 def test_blank_frame_shows_floating_joints(dataset):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
 
-from generator.usd_export import UsdMesh, write_scene_usd
+from generator.usd_export import UsdMesh, UsdSkinnedBody, posed_points, write_scene_usd
+from hcm.body import get_body_model, sample_phenotype
 from hcm.errors import HCMInputError
 from hcm.geometry import look_at_R_cw, project_points
 
@@ -146,3 +147,75 @@ def test_size_per_person_frame(tmp_path, scene):
     per_person_frame = (sizes[1] - sizes[0]) / (T - 1)
     print(f"scene.usdc: {per_person_frame:.0f} bytes per person-frame ({n_vertices * 12} raw float32 points)")
     assert n_vertices * 12 <= per_person_frame < n_vertices * 12 * 1.01
+
+
+@pytest.fixture(scope="module")
+def skinned(tmp_path_factory, scene):
+    """One Anny body as UsdSkel, 20-32 m from the origin, with its hcm.body vertices."""
+    _, _, K, R, t, _ = scene
+    body = get_body_model("anny")
+    rng = np.random.default_rng(5)
+    phenotype = sample_phenotype(rng)
+    go, bp = rng.normal(size=(T, 3)) * 0.6, rng.normal(size=(T, 23, 3)) * 0.3
+    out = body.forward(phenotype, go, bp, rng.normal(size=(T, 3)) + [20.0, -25.0, 0.0])
+    extent = np.stack([out.vertices.min(1), out.vertices.max(1)], axis=1)
+    person = UsdSkinnedBody("person_0", body.rig(phenotype), out.bone_poses, np.array([0.7, 0.5, 0.4]), extent)
+    path = tmp_path_factory.mktemp("skel") / "scene.usdc"
+    write_scene_usd(path, meshes=[], bodies=[person], K=K, R_cw=R, t_cw=t, width=W, height=H, fps=30)
+    return path, person, out.vertices
+
+
+def test_skinned_body_poses_like_hcm_body(skinned):
+    """UsdSkel's own skinning (SkinningQuery.ComputeSkinnedPoints) gives hcm.body's vertices within
+    float32's rounding at 30 m; the mesh is stored once, the animation per frame."""
+    from pxr import UsdSkel
+
+    path, person, vertices = skinned
+    stage = Usd.Stage.Open(str(path))
+    errors = [np.abs(posed_points(stage, "/World/People/person_0", float(f)) - vertices[f]).max() for f in range(T)]
+    print(f"UsdSkel body vs hcm.body: max {max(errors):.2e} m over {T} frames")
+    assert max(errors) < 1e-5
+    root = stage.GetPrimAtPath("/World/People/person_0")
+    assert root.IsA(UsdSkel.Root) and root.GetAttribute("hcm:kind").Get() == "person"
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/People/person_0/Mesh"))
+    assert mesh.GetPointsAttr().GetNumTimeSamples() == 0
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/World/People/person_0/Animation"))
+    assert anim.GetRotationsAttr().GetNumTimeSamples() == T
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/World/People/person_0/Skeleton"))
+    assert list(skel.GetJointNamesAttr().Get()) == list(person.rig.bone_names)
+    bind = np.array(skel.GetBindTransformsAttr().Get())
+    np.testing.assert_allclose(np.swapaxes(bind, -1, -2), person.rig.bind_poses, atol=1e-12)
+    # The bounds follow the body.
+    lo, hi = np.array(root.GetAttribute("extent").Get(3.0))
+    np.testing.assert_allclose([lo, hi], person.extent[3], atol=1e-5)
+
+
+def test_skinned_body_is_small(skinned, tmp_path):
+    """Bytes per person-frame of a UsdSkel body against the 13,718-vertex point cache (docs/usd.md
+    quotes both figures): the 104 joints' transforms a frame, the mesh and its weights once."""
+    path, person, vertices = skinned
+    one = tmp_path / "one.usdc"
+    first = UsdSkinnedBody("person_0", person.rig, person.bone_poses[:1], person.color, person.extent[:1])
+    cam = _camera(np.random.default_rng(0))
+    write_scene_usd(one, meshes=[], bodies=[first], K=cam[0][:1], R_cw=cam[1][:1], t_cw=cam[2][:1], width=W, height=H,
+                    fps=30)
+    per_frame = (path.stat().st_size - one.stat().st_size) / (T - 1)
+    cache = vertices.shape[1] * 12
+    print(f"scene.usdc UsdSkel body: {per_frame:.0f} bytes per person-frame, {one.stat().st_size} bytes for one "
+          f"frame with the mesh (point cache: {cache} bytes per person-frame)")
+    assert per_frame < 0.05 * cache
+
+
+def test_skinned_body_bad_input(skinned, tmp_path):
+    _, person, _ = skinned
+    cam = _camera(np.random.default_rng(0))
+    short = UsdSkinnedBody("person_0", person.rig, person.bone_poses[:2], person.color, person.extent)
+    with pytest.raises(HCMInputError, match="bone_poses"):
+        write_scene_usd(tmp_path / "s.usdc", meshes=[], bodies=[short], K=cam[0], R_cw=cam[1], t_cw=cam[2],
+                        width=W, height=H, fps=30)
+    cached = UsdMesh("person_0", person.rig.faces, np.zeros((T, len(person.rig.rest_vertices), 3)), person.color,
+                     "person")
+    with pytest.raises(HCMInputError, match="repeated"):
+        write_scene_usd(tmp_path / "s.usdc", meshes=[cached], bodies=[person], K=cam[0], R_cw=cam[1], t_cw=cam[2],
+                        width=W, height=H, fps=30)
+    assert not list(tmp_path.iterdir())
