@@ -420,12 +420,13 @@ def _timed_render(bpy) -> float:  # pragma: no cover - bpy
     return time.perf_counter() - t0
 
 
-def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bool = True,
+def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None, unoccluded: bool = True,
            rgb: bool = True) -> RenderResult:  # pragma: no cover
     """Render every frame into ``out_dir``: ``rgb/%06d.png`` (not with ``rgb=False``), ``depth/%06d.exr``
     (planar depth, ``inf`` = no hit), ``masks/%06d.png`` (uint16 instance ids), through ``hcm.io.frames``.
-    ``on_frame(i)`` is called after each frame. Call once per process (Blender keeps global state);
-    the scene is rebuilt from factory settings."""
+    ``on_labels(i, ids, depth)`` gets each frame's arrays as written (the ground truth is labelled from
+    them, not from the files); ``on_frame(i)`` is called after each frame. Call once per process (Blender
+    keeps global state); the scene is rebuilt from factory settings."""
     import bpy
 
     t_start = time.perf_counter()
@@ -462,6 +463,8 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, unoccluded: bo
         ids, depth = read_id_exr(tmp)
         write_depth_exr(frame_path(out_dir, DEPTH_DIR, i), depth)
         write_mask_png(frame_path(out_dir, MASK_DIR, i), ids)
+        if on_labels is not None:
+            on_labels(i, ids, depth)
         if unoccluded and persons:
             boxes = {}
             for pid, k in persons.items():
