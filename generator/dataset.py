@@ -94,9 +94,9 @@ def resolve_quality(quality: str, *, say=print) -> str:
     """``auto`` → ``final`` where Blender (Cycles) finds a GPU, else ``preview``; says which."""
     if quality != "auto":
         return quality
-    from generator.render.gpu import detect_gpu
+    from generator.render.gpu import detect_gpu_isolated
 
-    gpu = detect_gpu()
+    gpu = detect_gpu_isolated()  # not here: bpy in this process would break the spawned workers
     chosen = "final" if gpu else "preview"
     say(f"hcm-generate: --quality auto: {'GPU ' + gpu if gpu else 'no GPU'} found by Blender; rendering {chosen}")
     return chosen

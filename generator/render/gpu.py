@@ -6,6 +6,9 @@ backend is tried in turn (OptiX before CUDA: it is faster on NVIDIA cards that s
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 from hcm.errors import HCMInputError
 
 #: Backends tried in this order; the first that lists a GPU device wins.
@@ -43,6 +46,24 @@ def detect_gpu() -> str | None:  # pragma: no cover - bpy, exercised in a subpro
             return backend
     prefs.compute_device_type = "NONE"
     return None
+
+
+_DETECT = "from generator.render.gpu import detect_gpu; print('GPU=' + (detect_gpu() or ''))"
+
+
+def detect_gpu_isolated(*, timeout: float = 180.0) -> str | None:
+    """:func:`detect_gpu` asked in a fresh interpreter, for a process that starts Blender workers.
+
+    Importing ``bpy`` puts Blender's script folders on ``sys.path``; one of them holds the pure-Python
+    half of ``bpy``, so a worker spawned afterwards (it inherits ``sys.path``) imports that half and
+    fails on ``_bpy``. The answer is the backend name or None (also when Blender cannot be asked)."""
+    try:
+        run = subprocess.run([sys.executable, "-c", _DETECT], capture_output=True, text=True, timeout=timeout,
+                             check=False)
+    except subprocess.TimeoutExpired:
+        return None
+    found = [line[4:].strip() for line in run.stdout.splitlines() if line.startswith("GPU=")]
+    return found[-1] or None if run.returncode == 0 and found else None
 
 
 def select_device(scene, device: str) -> str:  # pragma: no cover - bpy
