@@ -53,6 +53,27 @@ def test_generated_dataset_passes_hcm_check(dataset):
             assert (dataset / name / f).is_file()
         log = json.loads((dataset / name / "render_log.json").read_text())
         assert (log["quality"], log["device"], log["rgb"]) == ("preview", "CPU", True)  # preview is Workbench
+    # Every person's scene.usdc body is UsdSkel, posed by USD as hcm.body poses people.npz.
+    body_error = report.total()["usd_body_error_m"]
+    assert body_error.count == 3 and body_error.value < 1e-4
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(dataset / ds.sequence_names[0] / "scene.usdc"))
+    people = [p for p in stage.GetPrimAtPath("/World/People").GetChildren()]
+    assert people and all(p.IsA(UsdSkel.Root) for p in people)
+
+
+def test_default_quality_auto_renders(tmp_path):
+    """``--quality auto`` (the default) asks Blender for a GPU in another interpreter: bpy imported in the
+    main process would put its pure-Python half on the workers' sys.path (every sequence then failed on
+    ``No module named '_bpy'``)."""
+    out = tmp_path / "auto"
+    r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--frames", "8", "--resolution",
+                        "160x90", "--people", "1", "--n", "1", "--no-usd", "--quiet"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "--quality auto:" in r.stdout + r.stderr
+    assert (out / "seq_00000" / "meta.json").is_file()
 
 
 def test_visible_joints_land_on_their_mask_and_depth_agrees(dataset):
@@ -468,3 +489,45 @@ def test_a_scheduler_that_is_not_there_exits_2_with_one_line(tmp_path):
     assert r.returncode == 2, r.stderr[-2000:]
     lines = r.stderr.strip().splitlines()
     assert lines[-1].startswith("hcm-generate: --scheduler:") and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
+LABELS_FROM_FILES = r"""
+import sys
+from pathlib import Path
+import numpy as np
+import generator.render.blender as blender
+from generator.groundtruth import sequence_ground_truth
+from generator.pipeline import body_tracks, generate_sequence
+from generator.spec import GeneratorConfig, make_spec, realize
+from hcm.io.dataset import SequenceGT, read_sequence, write_sequence
+from hcm.io.frames import frame_path, read_depth_exr, read_mask_png
+
+out = Path(sys.argv[1])
+spec = make_spec(GeneratorConfig(seed=5, n_frames=8, width=160, height=90, people=(3, 3)), 0)
+captured = {}
+real_render = blender.render
+def render(*args, **kwargs):
+    captured["result"] = real_render(*args, **kwargs)
+    return captured["result"]
+blender.render = render  # only to keep the solo pixel counts, which no file holds
+seq_dir = generate_sequence(spec, out / "loop", usd=False).path
+# The same labels from the frames read back from disk (the generator's earlier path).
+content = realize(spec)
+T = spec.n_frames
+masks = [read_mask_png(frame_path(seq_dir, "masks", f)) for f in range(T)]
+depths = [read_depth_exr(frame_path(seq_dir, "depth", f)) for f in range(T)]
+people = sequence_ground_truth(body_tracks(content), content.camera, masks, depths,
+                               captured["result"].unoccluded_pixels, width=spec.width, height=spec.height)
+loop = read_sequence(seq_dir)
+write_sequence(out / "files", SequenceGT(spec.name, loop.meta, content.camera, people))
+print("SAME" if (out / "files" / "people.npz").read_bytes() == (seq_dir / "people.npz").read_bytes() else "DIFFERENT")
+"""
+
+
+def test_labels_in_the_render_loop_equal_labels_from_the_files(tmp_path):
+    """people.npz labelled from the arrays the render loop holds is byte for byte the people.npz labelled
+    from the masks and depth read back from disk (issue: label in the loop)."""
+    r = subprocess.run([sys.executable, "-c", LABELS_FROM_FILES, str(tmp_path)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip().splitlines()[-1] == "SAME"
