@@ -292,19 +292,20 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
     net.eval()
     shares, ratios, tp, fp, fn, h_err, n_h = [], [], 0.0, 0.0, 0.0, 0.0, 0
     try:
-        for i in range(0, len(windows), batch):
-            w = windows.subset(slice(i, i + batch))
-            out = translate(net, w.root_orient, w.local_rot, w.rest_joints, start=w.transl[:, 0])
-            share, ratio = root_drift(out["transl"][..., :2], w.transl)
-            shares.append(share)
-            ratios.append(ratio)
-            pred = out["contacts"][..., list(FOOT_CONTACTS)] > 0.5
-            gt = w.contacts[..., list(FOOT_CONTACTS)] > 0.5
-            tp += float((pred & gt).sum())
-            fp += float((pred & ~gt).sum())
-            fn += float((~pred & gt).sum())
-            h_err += float((out["height"] - w.transl[..., 2]).abs().sum())
-            n_h += out["height"].numel()
+        with torch.no_grad():  # evaluation: no graph, and no float() of a tensor that requires grad
+            for i in range(0, len(windows), batch):
+                w = windows.subset(slice(i, i + batch))
+                out = translate(net, w.root_orient, w.local_rot, w.rest_joints, start=w.transl[:, 0])
+                share, ratio = root_drift(out["transl"][..., :2], w.transl)
+                shares.append(share)
+                ratios.append(ratio)
+                pred = out["contacts"][..., list(FOOT_CONTACTS)] > 0.5
+                gt = w.contacts[..., list(FOOT_CONTACTS)] > 0.5
+                tp += float((pred & gt).sum())
+                fp += float((pred & ~gt).sum())
+                fn += float((~pred & gt).sum())
+                h_err += float((out["height"] - w.transl[..., 2]).abs().sum())
+                n_h += out["height"].numel()
     finally:
         net.train(was_training)
     share = torch.cat(shares) if shares else torch.zeros(0)
