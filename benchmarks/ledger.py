@@ -140,13 +140,16 @@ class Ledger:
     path: Path | None
     dataset: dict[str, Any]
     data: dict[str, Any]
+    #: read only (``--ledger-only``): what this run changes stays in memory, the file is never written
+    read_only: bool = False
 
     @classmethod
-    def open(cls, path: Path | None, dataset: Path) -> "Ledger":
-        """The ledger at ``path`` (created if absent) for ``dataset``; one of another dataset config is
-        refused (exit 2: name another file)."""
+    def open(cls, path: Path | None, dataset: Path, *, read_only: bool = False) -> "Ledger":
+        """The ledger at ``path`` (created if absent, unless ``read_only``) for ``dataset``; one of another
+        dataset config is refused (exit 2: name another file)."""
         ident = dataset_identity(dataset)
-        ledger = cls(path, ident, {"format": LEDGER_FORMAT, "version": LEDGER_VERSION, "dataset": ident, "methods": {}})
+        ledger = cls(path, ident, {"format": LEDGER_FORMAT, "version": LEDGER_VERSION, "dataset": ident, "methods": {}},
+                     read_only)
         if path is not None and Path(path).exists():
             ledger.data = ledger._read()
         return ledger
@@ -169,7 +172,7 @@ class Ledger:
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:
         """Read-modify-write under a lock, so two benchmarks writing one ledger lose nothing."""
-        if self.path is None:
+        if self.path is None or self.read_only:
             yield
             return
         Path(self.path).parent.mkdir(parents=True, exist_ok=True)
@@ -182,8 +185,9 @@ class Ledger:
 
     def use(self, key: str, entry: dict[str, Any]) -> list[str]:
         """Make ``key`` the entry for this method run (its ``method``, ``options``, ``seed``, ``noise``
-        and ``code``); records made by other code are dropped. Returns the files that changed (empty
-        when none was dropped)."""
+        and ``code``). Records made by other code no longer count: they move, whole, to the file's
+        ``superseded`` list (the figures of that code stay reproducible from the commit they name).
+        Returns the files that changed (empty when no record was superseded)."""
         with self._locked():
             old = self.data["methods"].get(key)
             changed: list[str] = []
@@ -193,6 +197,7 @@ class Ledger:
                                  if a.get("files", {}).get(f) != b["files"].get(f))
                 changed += [f"{p} {a.get('packages', {}).get(p)} -> {v}" for p, v in b["packages"].items()
                             if a.get("packages", {}).get(p) != v]
+                self.data.setdefault("superseded", []).append({"key": key, **old})
                 old = None
             self.data["methods"][key] = {**entry, "sequences": {} if old is None else old.get("sequences", {})}
         return changed
@@ -237,10 +242,15 @@ def run_scored(ledger: Ledger, method: str, options: Any, *, row_folders: dict[s
     opts_dict = jsonable(m.options_to_dict(options))
     code = code_fingerprint(method)
     key = method_key(method, opts_dict, noise=noise, seed=seed)
+    before = ledger.data["methods"].get(key, {})
     changed = ledger.use(key, {"method": method, "options": opts_dict, "noise": noise, "seed": int(seed), "code": code})
     if changed:
-        print(f"ledger {ledger.path}: {method}'s records were made by other code and are dropped "
-              f"({len(changed)} changed: {', '.join(changed[:6])}{' …' if len(changed) > 6 else ''})")
+        commits = sorted({r.get("commit", "?") for r in before.get("sequences", {}).values()})
+        kept = ("not counted (the file is not written: --ledger-only)" if ledger.read_only else
+                "not counted, and kept in the ledger's 'superseded' list")
+        print(f"ledger {ledger.path}: {method}'s {len(before.get('sequences', {}))} records were made by other code "
+              f"(at {', '.join(commits)}): {kept}; {len(changed)} files changed: {', '.join(changed[:6])}"
+              f"{' …' if len(changed) > 6 else ''}")
     if not names:  # nothing of this machine's to run or score: the ledger's records as they are
         return key
     inputs = {n: sequence_inputs(dataset, obs, n) for n in names}

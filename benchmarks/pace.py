@@ -129,7 +129,7 @@ def accuracy(args: argparse.Namespace) -> None:
         local, sub = [], work
     else:
         local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
-    ledger = Ledger.open(args.ledger, args.dataset)
+    ledger = Ledger.open(args.ledger, args.dataset, read_only=args.ledger_only)
     common = dict(names=local, dataset=args.dataset, obs=sub, work=work, noise=args.noise, seed=args.seed,
                   workers=args.workers, about=about(args.dataset))
     t0 = time.perf_counter()

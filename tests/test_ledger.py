@@ -115,9 +115,11 @@ def test_a_machine_without_a_sequence_takes_its_record_and_runs_nothing(bench, g
 def test_ledger_only_prints_the_table_and_runs_nothing(bench, gt, first_run, tmp_path, capsys):
     _, pace = bench
     args, printed = first_run
+    before = Path(args.ledger).read_bytes()
     pace.accuracy(_args(pace, gt, tmp_path / "nowhere", args.ledger, ledger_only=True))
     again = capsys.readouterr().out
     assert _table(again) == _table(printed) and not (tmp_path / "nowhere").exists()
+    assert Path(args.ledger).read_bytes() == before  # a print, not a write
 
 
 def test_changed_observations_are_run_again(bench, gt, first_run, tmp_path, capsys):
@@ -145,7 +147,7 @@ def _entry(sha: str, files: dict[str, str]) -> dict:
             "code": {"sha256": sha, "files": files, "packages": {"torch": "2.13.0"}}}
 
 
-def test_other_code_drops_the_records_and_names_the_changed_files(bench, gt, tmp_path):
+def test_other_code_supersedes_the_records_and_names_the_changed_files(bench, gt, tmp_path):
     ledger_mod, _ = bench
     path = tmp_path / "l.json"
     a = ledger_mod.Ledger.open(path, gt)
@@ -155,8 +157,17 @@ def test_other_code_drops_the_records_and_names_the_changed_files(bench, gt, tmp
     b.put("k", "seq_00001", {"inputs": {}, "rows": {}})
     assert ledger_mod.Ledger.open(path, gt).names("k") == ["seq_00000", "seq_00001"]
     assert b.use("k", _entry("1", {"x.py": "a", "y.py": "b"})) == [] and b.names("k") == ["seq_00000", "seq_00001"]
+    # Read only (--ledger-only): the other code's records do not count, and the file stays as it was.
+    before = path.read_bytes()
+    viewer = ledger_mod.Ledger.open(path, gt, read_only=True)
+    assert viewer.use("k", _entry("2", {"x.py": "a", "y.py": "c"})) == ["y.py"] and viewer.names("k") == []
+    assert path.read_bytes() == before
     assert b.use("k", _entry("2", {"x.py": "a", "y.py": "c"})) == ["y.py"]
-    assert ledger_mod.Ledger.open(path, gt).names("k") == []
+    after = ledger_mod.Ledger.open(path, gt)
+    assert after.names("k") == []
+    # Not lost: the records of the earlier code, whole, under its fingerprint.
+    (old,) = after.data["superseded"]
+    assert old["key"] == "k" and old["code"]["sha256"] == "1" and sorted(old["sequences"]) == ["seq_00000", "seq_00001"]
 
 
 def test_a_ledger_of_another_dataset_or_a_broken_one_is_refused(bench, gt, tmp_path):
