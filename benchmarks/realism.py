@@ -1,10 +1,10 @@
 """How a real detector treats the frames: OpenCV's HOG people detector against the ground truth, per
 quality and scene family (docs/rendering.md, "A real-detector probe").
 
-    python benchmarks/realism.py DATASET [--stride 10] [--min-height 128] [--min-visible 0.8]
-                                         [--colmap OBS]
+    python benchmarks/realism.py DATASET [DATASET ...] [--stride 10] [--min-height 128]
+                                         [--min-visible 0.8] [--colmap OBS]
 
-Every ``--stride``-th frame of every sequence with RGB frames goes through ``cv2.HOGDescriptor``'s
+Every ``--stride``-th frame of every sequence with RGB frames (of every DATASET, pooled) goes through ``cv2.HOGDescriptor``'s
 default people detector (Dalal and Triggs' INRIA model, which ships inside ``opencv-python-headless``;
 nothing is downloaded). A person counts where the detector can see them: the whole-body box
 (``bbox_full``) at least ``--min-height`` px tall (the detector's 128-px window) and at least
@@ -14,7 +14,7 @@ a detection left over that overlaps another visible person (too small or too hid
 ≥ 0.5 is neither right nor wrong, and any other is a false positive. HOG's boxes are its 64×128
 window, in which the INRIA people stand 96 px tall and about 40 px wide: each box is cut to that
 central part before matching (``HOG_PERSON``). Printed: recall and precision per quality and scene
-family, and with ``--colmap OBS`` (``hcm-perceive --slam colmap`` observations of the same dataset)
+family, the people's median display luma there (auto exposure's band, generator/render/exposure.py), and with ``--colmap OBS`` (``hcm-perceive --slam colmap`` observations of the same dataset)
 the share of frames COLMAP registered, per camera heuristic.
 """
 
@@ -71,13 +71,17 @@ def match_frame(detections: np.ndarray, people: np.ndarray, ignored: np.ndarray,
     return tp, len(rest), len(people) - tp
 
 
-def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float) -> dict:
-    """Per (quality, scene family): summed true positives, false positives, missed, frames."""
+def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
+          lumas: dict | None = None) -> dict:
+    """Per (quality, scene family): summed true positives, false positives, missed, frames. ``lumas``,
+    when given, gets per (quality, scene family) the display luma of every people pixel of those frames
+    (generator/render/exposure.py)."""
     from PIL import Image
 
     from generator.pipeline import has_rgb
+    from generator.render.exposure import display_luma
     from hcm.io.dataset import Dataset
-    from hcm.io.frames import RGB_DIR, frame_path
+    from hcm.io.frames import MASK_DIR, RGB_DIR, frame_path, read_mask_png
 
     ds = Dataset(dataset)
     hog = hog_detector()
@@ -91,6 +95,9 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float) 
         key = (str(seq.meta.get("quality", "?")), str(seq.meta.get("scene_family", "?")))
         for t in range(0, seq.n_frames, stride):
             rgb = np.asarray(Image.open(frame_path(ds.root / name, RGB_DIR, t)).convert("RGB"))
+            if lumas is not None:
+                mask = read_mask_png(frame_path(ds.root / name, MASK_DIR, t))
+                lumas.setdefault(key, []).append(display_luma(rgb)[mask > 0])
             windows, _ = hog.detectMultiScale(rgb, winStride=(8, 8), padding=(8, 8), scale=1.05)
             counted, ignored = [], []
             for p in seq.people:
@@ -134,7 +141,7 @@ def colmap_shares(obs: Path, dataset: Path) -> dict[str, list[int]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("dataset", type=Path)
+    ap.add_argument("dataset", type=Path, nargs="+", help="one or more datasets, pooled")
     ap.add_argument("--stride", type=int, default=10, help="every N-th frame (default 10)")
     ap.add_argument("--min-height", type=float, default=128.0, help="px, of the whole-body box (default 128)")
     ap.add_argument("--min-visible", type=float, default=0.8, help="visible share of the body (default 0.8)")
@@ -146,26 +153,51 @@ def main() -> None:
     from hcm.errors import HCMInputError
 
     try:
-        counts = probe(args.dataset, stride=args.stride, min_height=args.min_height, min_visible=args.min_visible)
-        shares = colmap_shares(args.colmap, args.dataset) if args.colmap else {}
+        lumas: dict[tuple[str, str], list[np.ndarray]] = {}
+        counts: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0, 0, 0])
+        for dataset in args.dataset:
+            for key, c in probe(dataset, stride=args.stride, min_height=args.min_height,
+                                min_visible=args.min_visible, lumas=lumas).items():
+                counts[key] = [a + b for a, b in zip(counts[key], c)]
+        if args.colmap and len(args.dataset) > 1:
+            ap.error("--colmap takes the observations of one DATASET")
+        shares = colmap_shares(args.colmap, args.dataset[0]) if args.colmap else {}
     except HCMInputError as e:
         print(f"realism.py: {e}", file=sys.stderr)
         sys.exit(2)
     print(f"\nHOG people detector (OpenCV), every {args.stride}th frame; people at least {args.min_height:g} px "
           f"tall and {args.min_visible:.0%} visible; IoU >= {MIN_IOU}\n")
-    print("| quality | scene family | frames | people | recall | precision |")
-    print("|---|---|---|---|---|---|")
+    from generator.render.exposure import EXPOSURE_BAND
+
+    print(f"people luma: the median display luma of the people's pixels (band {EXPOSURE_BAND[0]:g}-"
+          f"{EXPOSURE_BAND[1]:g}, generator/render/exposure.py)\n")
+    print("| quality | scene family | frames | people | recall | precision | people luma |")
+    print("|---|---|---|---|---|---|---|")
     total: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0, 0])
     for (quality, family), (tp, fp, fn, frames) in sorted(counts.items()):
         for k in (quality, "all"):
             total[k] = [a + b for a, b in zip(total[k], (tp, fp, fn, frames))]
-        print(f"| {quality} | {family} | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} |")
+        print(f"| {quality} | {family} | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} | "
+              f"{_luma(lumas.get((quality, family), []))} |")
     for k, (tp, fp, fn, frames) in sorted(total.items()):
-        print(f"| **{k}** | all | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} |")
+        pooled = [a for (q, _), v in lumas.items() if k in (q, "all") for a in v]
+        print(f"| **{k}** | all | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} | "
+              f"{_luma(pooled)} |")
     if shares:
         print("\n| camera | frames | registered by COLMAP |\n|---|---|---|")
         for heuristic, (reg, n) in sorted(shares.items()):
             print(f"| {heuristic} | {n} | {_share(reg, n)} |")
+
+
+def _luma(values: list[np.ndarray]) -> str:
+    """The median of the people pixels' display luma, and whether it is in the exposure band."""
+    from generator.render.exposure import EXPOSURE_BAND
+
+    pixels = np.concatenate(values) if values else np.zeros(0)
+    if not len(pixels):
+        return "—"
+    m = float(np.median(pixels))
+    return f"{m:.3f}" + ("" if EXPOSURE_BAND[0] <= m <= EXPOSURE_BAND[1] else " (out of band)")
 
 
 def _share(a: int, b: int) -> str:

@@ -111,10 +111,12 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
                      quality=quality, samples=samples, denoise=denoise)
 
 
-def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True) -> dict:
+def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True,
+                  exposure: float | None = None) -> dict:
     """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready. ``"rgb":
-    false`` only in a sequence made without RGB frames (``--no-rgb``); otherwise the key is absent."""
-    return ({} if rgb else {"rgb": False}) | {
+    false`` only in a sequence made without RGB frames (``--no-rgb``); otherwise the key is absent.
+    ``exposure``: the stops the RGB frames were exposed by (auto exposure), where there are any."""
+    return ({} if rgb else {"rgb": False}) | ({} if exposure is None else {"exposure": float(exposure)}) | {
         "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
         "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
         "camera": spec.camera, "camera_target": int(spec.camera_target), "fps": float(spec.fps),
@@ -170,7 +172,9 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     lap("render")
     people = ground_truth_from_labels(bodies, content.camera, labels, result.unoccluded_pixels, width=spec.width,
                                       height=spec.height)
-    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb), content.camera, people)
+    exposure = float(result.exposure) if rgb else None
+    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb, exposure=exposure),
+                     content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)
     # The scene the queries of perception and hcm-check read, without generator.spec or a user's file.
@@ -181,7 +185,8 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
         lap("usd")
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
-                                                     "rgb": rgb, "device": result.device, "timings_s": timings},
+                                                     "rgb": rgb, "device": result.device, "exposure": exposure,
+                                                     "metered_luma": result.metered_luma, "timings_s": timings},
                                                     indent=1) + "\n")
     final = out_root / spec.name
     if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic

@@ -49,3 +49,9 @@ def test_the_detector_ships_with_opencv(realism):
     hog = realism.hog_detector()  # no download: the INRIA model is inside opencv-python-headless
     found, _ = hog.detectMultiScale(np.zeros((160, 96, 3), np.uint8))
     assert len(found) == 0  # an empty frame has nobody
+
+
+def test_people_luma_column_says_the_band(realism):
+    assert realism._luma([np.array([0.1, 0.5]), np.array([0.6])]) == "0.500"
+    assert realism._luma([np.array([0.05, 0.1, 0.2])]) == "0.100 (out of band)"
+    assert realism._luma([]) == "—"

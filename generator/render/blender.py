@@ -31,6 +31,7 @@ import numpy as np
 
 from generator.render.camera import apply_camera, blender_camera_params
 from generator.render.depth import ID_SCALE, read_id_exr
+from generator.render.exposure import EXPOSURE_TARGET, EXPOSURE_TOLERANCE, next_exposure, people_luma
 from generator.render.gpu import DEVICES, select_device
 from generator.scenes.model import Lighting
 from hcm.errors import HCMInputError
@@ -53,6 +54,9 @@ PREVIEW_AA = "5"
 PREVIEW_AA_CHOICES = ("OFF", "FXAA", "5", "8", "11", "16", "32")
 #: Pixels added around a person's projected vertex box before it becomes a render border.
 BORDER_MARGIN = 2
+#: Frames auto exposure meters, and how many times it may render them.
+EXPOSURE_PROBES = 3
+EXPOSURE_ITERATIONS = 4
 
 
 @dataclass
@@ -88,7 +92,9 @@ class RenderJob:
     ``textures`` maps a name to an ``(H, W, 3)`` uint8 sRGB image; ``lighting`` is the scene's sun and
     sky (``None``: ``world_color`` and a default sun); ``quality`` ``preview`` (Workbench) or
     ``final`` (Cycles with ``samples``, ``denoise`` and ``device`` in ``auto|cpu|gpu``); ``preview_aa``
-    is Workbench's anti-aliasing of the preview RGB (one of :data:`PREVIEW_AA_CHOICES`).
+    is Workbench's anti-aliasing of the preview RGB (one of :data:`PREVIEW_AA_CHOICES`);
+    ``auto_exposure`` exposes the RGB so the people's median display luma is about
+    :data:`~generator.render.exposure.EXPOSURE_TARGET` (off: exposure 0).
     """
 
     width: int
@@ -105,6 +111,8 @@ class RenderJob:
     denoise: bool = True
     device: str = "auto"
     preview_aa: str = PREVIEW_AA
+    #: meter the people on a few probe frames and expose the RGB for them (generator/render/exposure.py)
+    auto_exposure: bool = True
 
     @property
     def n_frames(self) -> int:
@@ -172,6 +180,10 @@ class RenderResult:
     solo_renders: int = 0
     device: str = "CPU"
     denoise: bool = False
+    #: the RGB's exposure (stops) and the people's median display luma the metering measured at it
+    #: (None: not metered, ``auto_exposure`` off or no RGB)
+    exposure: float = 0.0
+    metered_luma: float | None = None
 
     def to_dict(self) -> dict:
         return {"unoccluded_pixels": self.unoccluded_pixels.astype(int).tolist(),
@@ -179,13 +191,15 @@ class RenderResult:
                 "per_frame_seconds": [float(s) for s in self.per_frame_seconds],
                 "rgb_seconds": float(self.rgb_seconds), "id_seconds": float(self.id_seconds),
                 "solo_seconds": float(self.solo_seconds), "solo_renders": int(self.solo_renders),
-                "device": self.device, "denoise": bool(self.denoise)}
+                "device": self.device, "denoise": bool(self.denoise), "exposure": float(self.exposure),
+                "metered_luma": None if self.metered_luma is None else float(self.metered_luma)}
 
     @classmethod
     def from_dict(cls, d: dict) -> RenderResult:
         return cls(np.asarray(d["unoccluded_pixels"], dtype=np.int64).reshape(len(d["per_frame_seconds"]), -1),
                    d["render_seconds"], d["total_seconds"], np.asarray(d["per_frame_seconds"], dtype=np.float64),
-                   d["rgb_seconds"], d["id_seconds"], d["solo_seconds"], d["solo_renders"], d["device"], d["denoise"])
+                   d["rgb_seconds"], d["id_seconds"], d["solo_seconds"], d["solo_renders"], d["device"], d["denoise"],
+                   d.get("exposure", 0.0), d.get("metered_luma"))
 
 
 # ------------------------------------------------------------------------------------------ person boxes
@@ -355,7 +369,8 @@ def _build_scene(job: RenderJob):  # pragma: no cover - exercised through the re
     return scene, objects
 
 
-def _set_rgb_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
+def _set_rgb_mode(scene, objects, job: RenderJob, exposure: float = 0.0) -> None:  # pragma: no cover
+    scene.view_settings.exposure = float(exposure)
     settings = scene.render.image_settings
     settings.media_type = "IMAGE"
     settings.file_format = "PNG"
@@ -385,6 +400,7 @@ def _set_rgb_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
 def _set_id_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.view_settings.view_transform = "Standard"
+    scene.view_settings.exposure = 0.0  # the ids are colours: exposure would scale them
     shading = scene.display.shading
     shading.light = "FLAT"
     shading.color_type = "OBJECT"
@@ -420,6 +436,60 @@ def _timed_render(bpy) -> float:  # pragma: no cover - bpy
     return time.perf_counter() - t0
 
 
+def _pose(scene, objects, job: RenderJob, i: int) -> None:  # pragma: no cover - bpy
+    """Frame ``i``: the camera's keyframes and the animated meshes' vertices."""
+    scene.frame_set(i)
+    for obj, m in zip(objects, job.meshes):
+        if m.animated:
+            obj.data.vertices.foreach_set("co", np.asarray(m.vertices[i], dtype=np.float32).ravel())
+            obj.data.update()
+
+
+def probe_frames(n_frames: int, count: int = EXPOSURE_PROBES) -> list[int]:
+    """``count`` frames spread over the sequence (first, last and between) that auto exposure meters."""
+    return sorted({int(round(x)) for x in np.linspace(0, n_frames - 1, min(count, n_frames))})
+
+
+def _meter_exposure(bpy, scene, objects, job: RenderJob, id_tmp: Path,
+                    rgb_tmp: Path) -> tuple[float, float, float]:  # pragma: no cover - bpy
+    """The exposure (stops) that puts the people's median display luma on the probe frames at
+    :data:`EXPOSURE_TARGET`, the luma measured at it, and the seconds spent in render calls. ``final``
+    meters at half resolution and at most 8 samples (the median barely moves with them; the frames
+    themselves use the job's)."""
+    from hcm.io.frames import read_rgb_png
+
+    frames = probe_frames(job.n_frames)
+    cheap = job.quality == "final"
+    if cheap:
+        keep = scene.render.resolution_percentage, scene.cycles.samples
+        scene.render.resolution_percentage, scene.cycles.samples = 50, min(int(job.samples), 8)
+    masks, seconds = [], 0.0
+    for i in frames:
+        _pose(scene, objects, job, i)
+        _set_id_mode(scene, objects, job)
+        scene.render.filepath = str(id_tmp)
+        seconds += _timed_render(bpy)
+        masks.append(read_id_exr(id_tmp, depth=False)[0])
+    exposure, measured = 0.0, None
+    for _ in range(EXPOSURE_ITERATIONS):
+        rgbs = []
+        for i in frames:
+            _pose(scene, objects, job, i)
+            _set_rgb_mode(scene, objects, job, exposure)
+            scene.render.filepath = str(rgb_tmp)
+            seconds += _timed_render(bpy)
+            rgbs.append(read_rgb_png(rgb_tmp))
+        measured, _ = people_luma(rgbs, masks)
+        after = next_exposure(exposure, measured)
+        if abs(measured - EXPOSURE_TARGET) <= EXPOSURE_TOLERANCE or after == exposure:
+            break
+        exposure = after
+    if cheap:
+        scene.render.resolution_percentage, scene.cycles.samples = keep
+    rgb_tmp.unlink(missing_ok=True)
+    return exposure, float(measured), seconds
+
+
 def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None, unoccluded: bool = True,
            rgb: bool = True) -> RenderResult:  # pragma: no cover
     """Render every frame into ``out_dir``: ``rgb/%06d.png`` (not with ``rgb=False``), ``depth/%06d.exr``
@@ -444,16 +514,15 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
     t_rgb = t_id = t_solo = 0.0
     n_solo = 0
     tmp = out_dir / f".ids.{os.getpid()}.exr"
-    rgb_tmp = out_dir / RGB_DIR / f".rgb.{os.getpid()}.png"
+    rgb_tmp = out_dir / (RGB_DIR if rgb else ".") / f".rgb.{os.getpid()}.png"
+    exposure, metered = 0.0, None
+    if rgb and job.auto_exposure:
+        exposure, metered, t_rgb = _meter_exposure(bpy, scene, objects, job, tmp, rgb_tmp)  # metering is RGB work
     for i in range(T):
         t_frame = time.perf_counter()
-        scene.frame_set(i)
-        for obj, m in zip(objects, job.meshes):
-            if m.animated:
-                obj.data.vertices.foreach_set("co", np.asarray(m.vertices[i], dtype=np.float32).ravel())
-                obj.data.update()
+        _pose(scene, objects, job, i)
         if rgb:
-            _set_rgb_mode(scene, objects, job)
+            _set_rgb_mode(scene, objects, job, exposure)
             scene.render.filepath = str(rgb_tmp)
             t_rgb += _timed_render(bpy)
             os.replace(rgb_tmp, frame_path(out_dir, RGB_DIR, i))
@@ -498,7 +567,7 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
             on_frame(i)
     tmp.unlink(missing_ok=True)
     return RenderResult(counts, t_rgb + t_id + t_solo, time.perf_counter() - t_start, per_frame,
-                        t_rgb, t_id, t_solo, n_solo, device, denoise)
+                        t_rgb, t_id, t_solo, n_solo, device, denoise, exposure, metered)
 
 
 # ------------------------------------------------------------------------------------ job files
@@ -523,7 +592,8 @@ def save_job(job: RenderJob, path: str | Path) -> None:
     options = {"width": int(job.width), "height": int(job.height), "meshes": meshes, "textures": names,
                "world_color": [float(c) for c in job.world_color], "quality": job.quality,
                "samples": int(job.samples), "denoise": bool(job.denoise), "device": job.device,
-               "preview_aa": job.preview_aa, "lighting": None if job.lighting is None else job.lighting.to_dict()}
+               "preview_aa": job.preview_aa, "auto_exposure": bool(job.auto_exposure),
+               "lighting": None if job.lighting is None else job.lighting.to_dict()}
     from hcm.io.atomic import write_npz
 
     arrays["options"] = np.array(json.dumps(options))
@@ -548,7 +618,8 @@ def load_job(path: str | Path) -> RenderJob:
     return RenderJob(o["width"], o["height"], d["K"], d["R_cw"], d["t_cw"], meshes, tuple(o["world_color"]),
                      {name: d[f"texture{t}"] for t, name in enumerate(o["textures"])},
                      None if o["lighting"] is None else Lighting.from_dict(o["lighting"]),
-                     o["quality"], o["samples"], o["denoise"], o["device"], o.get("preview_aa", PREVIEW_AA))
+                     o["quality"], o["samples"], o["denoise"], o["device"], o.get("preview_aa", PREVIEW_AA),
+                     o.get("auto_exposure", True))
 
 
 def main(argv: list[str] | None = None) -> None:  # pragma: no cover - bpy
