@@ -50,6 +50,8 @@ CLIP_START, CLIP_END = 0.05, 2000.0
 #: tracker (COLMAP) loses it; supersampling averages it. 5 samples give most of what 8 give at about
 #: half the cost (benchmarks/frame_consistency.py, docs/rendering.md).
 PREVIEW_AA = "5"
+#: Workbench's cavity shading in the preview RGB (measured: 1.14-1.16x the frame time; shadows 3.5-4.6x).
+PREVIEW_CAVITY = True
 #: Workbench's anti-aliasing choices (``scene.display.render_aa``).
 PREVIEW_AA_CHOICES = ("OFF", "FXAA", "5", "8", "11", "16", "32")
 #: Pixels added around a person's projected vertex box before it becomes a render border.
@@ -390,6 +392,11 @@ def _set_rgb_mode(scene, objects, job: RenderJob, exposure: float = 0.0) -> None
     shading.light = "STUDIO"
     shading.color_type = "TEXTURE"
     shading.use_world_space_lighting = True
+    # Cavity darkens creases and corners (the folds of a body, where a wall meets the ground) for about
+    # 15% of a frame's time; Workbench's cast shadows cost 3.5-4.5x, so they stay off (docs/rendering.md).
+    shading.show_cavity = PREVIEW_CAVITY
+    shading.cavity_type = "WORLD"
+    shading.show_shadows = False
     if job.lighting is not None:  # turn the studio light towards the sun's azimuth
         x, y, _ = job.lighting.sun_direction
         shading.studiolight_rotate_z = float(np.arctan2(y, x))
@@ -404,6 +411,7 @@ def _set_id_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
     shading = scene.display.shading
     shading.light = "FLAT"
     shading.color_type = "OBJECT"
+    shading.show_cavity = shading.show_shadows = False  # they would shade the id colours
     scene.display.render_aa = "OFF"
     scene.render.dither_intensity = 0.0
     scene.world.color = (0.0, 0.0, 0.0)  # background reads back as id 0
