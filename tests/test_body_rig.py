@@ -61,3 +61,18 @@ def test_rig_validates_its_arrays(posed):
         BodyRig(**fields | {"bone_parents": swapped})
     with pytest.raises(Exception, match="phenotype"):
         body.rig(np.full((2, 6), 0.5))
+
+
+def test_invert_poses_rigid_and_general():
+    from scipy.spatial.transform import Rotation
+
+    from hcm.body.rig import invert_poses
+
+    rng = np.random.default_rng(1)
+    M = np.tile(np.eye(4), (5, 1, 1))
+    M[:, :3, :3] = Rotation.random(5, random_state=1).as_matrix()
+    M[:, :3, 3] = rng.normal(size=(5, 3))
+    np.testing.assert_allclose(invert_poses(M) @ M, np.broadcast_to(np.eye(4), M.shape), atol=1e-12)
+    sheared = M.copy()
+    sheared[:, 0, 1] += 0.3  # not rigid: the general inverse
+    np.testing.assert_allclose(invert_poses(sheared) @ sheared, np.broadcast_to(np.eye(4), M.shape), atol=1e-12)
