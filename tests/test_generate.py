@@ -165,6 +165,8 @@ def test_no_rgb_writes_the_same_ground_truth_without_frames_and_passes_hcm_check
         assert (seq / f).read_bytes() == (ref / f).read_bytes(), f
     assert np.array_equal(read_depth_exr(frame_path(seq, "depth", 5)), read_depth_exr(frame_path(ref, "depth", 5)))
     meta, ref_meta = (json.loads((d / "meta.json").read_text()) for d in (seq, ref))
+    # The RGB run says its frames' exposure; without frames there is none.
+    assert isinstance(ref_meta.pop("exposure"), float) and "exposure" not in meta
     assert meta.pop("rgb") is False and meta == ref_meta and "rgb" not in ref_meta
     report = check_dataset(labels)
     assert report.ok, "\n".join(report.failures[:20])
