@@ -478,8 +478,8 @@ def _meter_exposure(bpy, scene, objects, job: RenderJob, id_tmp: Path,
         scene.render.filepath = str(id_tmp)
         seconds += _timed_render(bpy)
         masks.append(read_id_exr(id_tmp, depth=False)[0])
-    exposure, measured = 0.0, None
-    for _ in range(EXPOSURE_ITERATIONS):
+    exposure, measured, last = 0.0, None, EXPOSURE_ITERATIONS - 1
+    for round_ in range(EXPOSURE_ITERATIONS):
         rgbs = []
         for i in frames:
             _pose(scene, objects, job, i)
@@ -489,8 +489,8 @@ def _meter_exposure(bpy, scene, objects, job: RenderJob, id_tmp: Path,
             rgbs.append(read_rgb_png(rgb_tmp))
         measured, _ = people_luma(rgbs, masks)
         after = next_exposure(exposure, measured)
-        if abs(measured - EXPOSURE_TARGET) <= EXPOSURE_TOLERANCE or after == exposure:
-            break
+        if abs(measured - EXPOSURE_TARGET) <= EXPOSURE_TOLERANCE or after == exposure or round_ == last:
+            break  # the exposure returned is always the one the luma was measured at
         exposure = after
     if cheap:
         scene.render.resolution_percentage, scene.cycles.samples = keep
