@@ -279,7 +279,9 @@ def _check_files(seq_dir: Path, seq: SequenceGT, frames: np.ndarray, failures: l
                 problems += 1
                 failures.append(f"format: {path.name} in rgb is {size[0]}x{size[1]}, expected {W}x{H}")
     problems += _undecodable(failures, RGB_DIR, undecodable, len(frames))
-    for name in ("scene.usdc", "spec.json"):
+    # A sequence made with --no-usd says so in meta.json ("usd": false): its scene.usdc is not missing.
+    expected = ("scene.usdc", "spec.json") if seq.meta.get("usd", True) is not False else ("spec.json",)
+    for name in expected:
         if not (seq_dir / name).is_file():
             problems += 1
             failures.append(f"format: {name} missing")

@@ -112,11 +112,13 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
 
 
 def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True,
-                  exposure: float | None = None) -> dict:
+                  exposure: float | None = None, usd: bool = True) -> dict:
     """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready. ``"rgb":
-    false`` only in a sequence made without RGB frames (``--no-rgb``); otherwise the key is absent.
-    ``exposure``: the stops the RGB frames were exposed by (auto exposure), where there are any."""
-    return ({} if rgb else {"rgb": False}) | ({} if exposure is None else {"exposure": float(exposure)}) | {
+    false`` only in a sequence made without RGB frames (``--no-rgb``), ``"usd": false`` only in one made
+    without ``scene.usdc`` (``--no-usd``); otherwise the keys are absent. ``exposure``: the stops the RGB
+    frames were exposed by (auto exposure), where there are any."""
+    return (({} if rgb else {"rgb": False}) | ({} if usd else {"usd": False})
+            | ({} if exposure is None else {"exposure": float(exposure)})) | {
         "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
         "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
         "camera": spec.camera, "camera_target": int(spec.camera_target), "fps": float(spec.fps),
@@ -173,7 +175,7 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     people = ground_truth_from_labels(bodies, content.camera, labels, result.unoccluded_pixels, width=spec.width,
                                       height=spec.height)
     exposure = float(result.exposure) if rgb else None
-    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb, exposure=exposure),
+    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb, exposure=exposure, usd=usd),
                      content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)

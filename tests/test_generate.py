@@ -66,14 +66,19 @@ def test_generated_dataset_passes_hcm_check(dataset):
 def test_default_quality_auto_renders(tmp_path):
     """``--quality auto`` (the default) asks Blender for a GPU in another interpreter: bpy imported in the
     main process would put its pure-Python half on the workers' sys.path (every sequence then failed on
-    ``No module named '_bpy'``)."""
+    ``No module named '_bpy'``). And a ``--no-usd`` sequence passes hcm-check."""
     out = tmp_path / "auto"
     r = subprocess.run([sys.executable, "-m", "generator.cli", "--out", str(out), "--frames", "8", "--resolution",
                         "160x90", "--people", "1", "--n", "1", "--no-usd", "--quiet"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "--quality auto:" in r.stdout + r.stderr
-    assert (out / "seq_00000" / "meta.json").is_file()
+    # Made with --no-usd: meta.json says so, and hcm-check does not count scene.usdc as missing.
+    assert json.loads((out / "seq_00000" / "meta.json").read_text())["usd"] is False
+    assert not (out / "seq_00000" / "scene.usdc").exists()
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:10])
+    assert report.sequences[0].figures["usd_camera_error_px"].value is None
 
 
 def test_visible_joints_land_on_their_mask_and_depth_agrees(dataset):
