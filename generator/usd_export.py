@@ -145,16 +145,24 @@ def _extent(points: np.ndarray):
     return Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))])
 
 
-def _add_mesh(stage, mesh: UsdMesh) -> None:
-    from pxr import Gf, Sdf, Tf, UsdGeom, Vt
+def _define_triangles(stage, path: str, faces: np.ndarray, color: np.ndarray):
+    """A ``UsdGeom.Mesh`` at ``path``: triangles ``faces (F, 3)``, no subdivision, one display colour."""
+    from pxr import Gf, UsdGeom, Vt
 
-    path = f"{KIND_SCOPES[mesh.kind]}/{Tf.MakeValidIdentifier(mesh.name)}"
     geom = UsdGeom.Mesh.Define(stage, path)
-    faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
     geom.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
     geom.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.reshape(-1)))
     geom.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    geom.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, mesh.color))]))
+    geom.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, color))]))
+    return geom
+
+
+def _add_mesh(stage, mesh: UsdMesh) -> None:
+    from pxr import Sdf, Tf, Vt
+
+    geom = _define_triangles(stage, f"{KIND_SCOPES[mesh.kind]}/{Tf.MakeValidIdentifier(mesh.name)}", mesh.faces,
+                             mesh.color)
     geom.GetPrim().CreateAttribute("hcm:kind", Sdf.ValueTypeNames.String, custom=True).Set(mesh.kind)
     verts = np.ascontiguousarray(mesh.vertices, dtype=np.float32)
     points, extent = geom.CreatePointsAttr(), geom.CreateExtentAttr()
@@ -190,7 +198,7 @@ def joint_paths(names: Sequence[str], parents: np.ndarray) -> list[str]:
 def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
     """``/World/People/<name>``: a SkelRoot holding ``Skeleton`` (bind and rest poses), ``Animation``
     (per-frame joint transforms, the root's in the world) and ``Mesh`` (the rest mesh, its skin)."""
-    from pxr import Gf, Sdf, Tf, UsdGeom, UsdSkel, Vt
+    from pxr import Gf, Sdf, Tf, UsdSkel, Vt
 
     rig = body.rig
     root_path = f"{KIND_SCOPES['person']}/{Tf.MakeValidIdentifier(body.name)}"
@@ -216,12 +224,7 @@ def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
         anim.SetTransforms(_usd_matrices(local), float(t))
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
 
-    mesh = UsdGeom.Mesh.Define(stage, f"{root_path}/Mesh")
-    faces = np.ascontiguousarray(rig.faces, dtype=np.int32)
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.reshape(-1)))
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, body.color))]))
+    mesh = _define_triangles(stage, f"{root_path}/Mesh", rig.faces, body.color)
     rest = np.ascontiguousarray(rig.rest_vertices, dtype=np.float32)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
     mesh.CreateExtentAttr(_extent(rest))
