@@ -2,7 +2,7 @@
 quality and scene family (docs/rendering.md, "A real-detector probe").
 
     python benchmarks/realism.py DATASET [DATASET ...] [--stride 10] [--min-height 128]
-                                         [--min-visible 0.8] [--colmap OBS]
+                                         [--min-visible 0.8] [--colmap OBS] [--sheet PNG]
 
 Every ``--stride``-th frame of every sequence with RGB frames (of every DATASET, pooled) goes through ``cv2.HOGDescriptor``'s
 default people detector (Dalal and Triggs' INRIA model, which ships inside ``opencv-python-headless``;
@@ -14,8 +14,11 @@ a detection left over that overlaps another visible person (too small or too hid
 ≥ 0.5 is neither right nor wrong, and any other is a false positive. HOG's boxes are its 64×128
 window, in which the INRIA people stand 96 px tall and about 40 px wide: each box is cut to that
 central part before matching (``HOG_PERSON``). Printed: recall and precision per quality and scene
-family, the people's median display luma there (auto exposure's band, generator/render/exposure.py), and with ``--colmap OBS`` (``hcm-perceive --slam colmap`` observations of the same dataset)
-the share of frames COLMAP registered, per camera heuristic.
+family, the people's median display luma there (auto exposure's band, generator/render/exposure.py), the
+recall per quality by what the people do (walking, running, in place) and how tall they stand (what holds
+a detector trained on upright pedestrians back), with ``--sheet PNG`` a contact sheet of each sequence
+found in both qualities (preview | final), and with ``--colmap OBS`` (``hcm-perceive --slam colmap``
+observations of the same dataset) the share of frames COLMAP registered, per camera heuristic.
 """
 
 from __future__ import annotations
@@ -53,29 +56,52 @@ def match_frame(detections: np.ndarray, people: np.ndarray, ignored: np.ndarray,
     """``(true positives, false positives, missed)`` of one frame: ``detections (N, 4)`` matched one to one
     to ``people (M, 4)`` (the ones that count) at IoU ≥ ``min_iou``; an unmatched detection on one of
     ``ignored (K, 4)`` at IoU ≥ ``min_iou`` is not counted."""
+    found, fp = match_people(detections, people, ignored, min_iou=min_iou)
+    return int(found.sum()), fp, int((~found).sum())
+
+
+def match_people(detections: np.ndarray, people: np.ndarray, ignored: np.ndarray,
+                 *, min_iou: float = MIN_IOU) -> tuple[np.ndarray, int]:
+    """Which of ``people (M, 4)`` a detection found ``(M,)`` bool, and the false positives, by the rule of
+    :func:`match_frame`."""
     from scipy.optimize import linear_sum_assignment
 
     from evaluation.matching import box_iou
 
     detections, people, ignored = (np.asarray(a, float).reshape(-1, 4) for a in (detections, people, ignored))
-    tp, left = 0, np.ones(len(detections), bool)
+    found, left = np.zeros(len(people), bool), np.ones(len(detections), bool)
     if len(detections) and len(people):
         iou = box_iou(detections[:, None], people[None])
         rows, cols = linear_sum_assignment(-iou)
         good = iou[rows, cols] >= min_iou
-        tp = int(good.sum())
+        found[cols[good]] = True
         left[rows[good]] = False
     rest = detections[left]
     if len(rest) and len(ignored):
         rest = rest[~(box_iou(rest[:, None], ignored[None]) >= min_iou).any(axis=1)]
-    return tp, len(rest), len(people) - tp
+    return found, len(rest)
+
+
+#: Motion families (procedural clip names, generator/motions) in the recall-by-motion table.
+MOTION_KINDS = {"walk": ("walk_straight", "walk_curved", "walk_backwards", "wave_while_walking", "stop_and_go",
+                         "side_step"),
+                "run": ("jog", "run"), "in place": ("stand_sway", "turn_in_place", "squat", "jump")}
+
+
+def motion_kind(motion_id: str) -> str:
+    """``walk``, ``run``, ``in place`` or ``other`` (a user's motion) for a person's ``motion_id``
+    (``builtin/<clip>/<hash>`` for the procedural library's)."""
+    parts = str(motion_id).split("/")
+    clip = parts[1] if parts[0] == "builtin" and len(parts) > 1 else ""
+    return next((k for k, names in MOTION_KINDS.items() if any(clip.startswith(n) for n in names)), "other")
 
 
 def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
-          lumas: dict | None = None) -> dict:
+          lumas: dict | None = None, by_motion: dict | None = None) -> dict:
     """Per (quality, scene family): summed true positives, false positives, missed, frames. ``lumas``,
     when given, gets per (quality, scene family) the display luma of every people pixel of those frames
-    (generator/render/exposure.py)."""
+    (generator/render/exposure.py); ``by_motion`` per (quality, motion kind, height band) the people
+    found and counted (``[found, counted]``)."""
     from PIL import Image
 
     from generator.pipeline import has_rgb
@@ -99,8 +125,8 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
                 mask = read_mask_png(frame_path(ds.root / name, MASK_DIR, t))
                 lumas.setdefault(key, []).append(display_luma(rgb)[mask > 0])
             windows, _ = hog.detectMultiScale(rgb, winStride=(8, 8), padding=(8, 8), scale=1.05)
-            counted, ignored = [], []
-            for p in seq.people:
+            counted, ignored, kinds = [], [], []
+            for i, p in enumerate(seq.people):
                 k = np.searchsorted(p.frames, t)
                 if k == len(p.frames) or p.frames[k] != t:
                     continue
@@ -108,8 +134,19 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
                 if box[2] <= box[0] or box[3] <= box[1]:
                     continue  # nothing of the person is visible
                 tall = full[3] - full[1] >= min_height
-                (counted if tall and p.visible_fraction[k] >= min_visible else ignored).append(box)
-            tp, fp, fn = match_frame(person_boxes(windows), np.array(counted), np.array(ignored))
+                if tall and p.visible_fraction[k] >= min_visible:
+                    counted.append(box)
+                    band = "< 192 px" if full[3] - full[1] < 192 else ">= 192 px"
+                    kinds.append((motion_kind(seq.meta["people"][i].get("motion_id", "")), band))
+                else:
+                    ignored.append(box)
+            found, fp = match_people(person_boxes(windows), np.array(counted), np.array(ignored))
+            tp, fn = int(found.sum()), int((~found).sum())
+            if by_motion is not None:
+                for (kind, band), f in zip(kinds, found):
+                    cell = by_motion.setdefault((key[0], kind, band), [0, 0])
+                    cell[0] += int(f)
+                    cell[1] += 1
             c = counts[key]
             c[0] += tp
             c[1] += fp
@@ -118,6 +155,42 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
     if skipped:
         print(f"without RGB frames (--no-rgb), left out: {', '.join(skipped)}")
     return dict(counts)
+
+
+def contact_sheet(datasets: list[Path], path: Path) -> int:
+    """A picture: for each sequence (scene family and name) found in both ``preview`` and ``final``
+    among ``datasets``, its first frame in each quality side by side; returns how many rows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hcm.io.atomic import atomic_open
+    from hcm.io.dataset import Dataset
+    from hcm.io.frames import RGB_DIR, frame_path, read_rgb_png
+
+    frames: dict[tuple[str, str], dict[str, Path]] = defaultdict(dict)
+    for dataset in datasets:
+        ds = Dataset(dataset)
+        for name in ds.sequence_names:
+            meta = ds.sequence(name, person_keys=("frames",)).meta
+            if frame_path(ds.root / name, RGB_DIR, 0).is_file():
+                frames[(str(meta.get("scene_family")), name)][str(meta.get("quality"))] = frame_path(ds.root / name,
+                                                                                                     RGB_DIR, 0)
+    rows = [(key, q) for key, q in sorted(frames.items()) if {"preview", "final"} <= set(q)]
+    if not rows:
+        return 0
+    fig, axes = plt.subplots(len(rows), 2, figsize=(8, 2.3 * len(rows)), squeeze=False)
+    for (key, q), ax in zip(rows, axes):
+        for a, quality in zip(ax, ("preview", "final")):
+            a.imshow(read_rgb_png(q[quality]))
+            a.set_title(f"{key[0]} {key[1]}: {quality}", fontsize=8)
+            a.axis("off")
+    fig.tight_layout()
+    with atomic_open(path) as f:
+        fig.savefig(f, dpi=90, format="png")
+    plt.close(fig)
+    return len(rows)
 
 
 def colmap_shares(obs: Path, dataset: Path) -> dict[str, list[int]]:
@@ -147,6 +220,8 @@ def main() -> None:
     ap.add_argument("--min-visible", type=float, default=0.8, help="visible share of the body (default 0.8)")
     ap.add_argument("--colmap", type=Path, default=None, metavar="OBS",
                     help="hcm-perceive --slam colmap observations of DATASET: registered share per camera")
+    ap.add_argument("--sheet", type=Path, default=None, metavar="PNG",
+                    help="a contact sheet: the first frame of each sequence found in both qualities, side by side")
     args = ap.parse_args()
     if args.stride < 1 or not args.min_height > 0 or not 0 <= args.min_visible <= 1:
         ap.error("--stride >= 1, --min-height > 0 and --min-visible in [0, 1] are expected")
@@ -154,10 +229,11 @@ def main() -> None:
 
     try:
         lumas: dict[tuple[str, str], list[np.ndarray]] = {}
+        by_motion: dict[tuple[str, str, str], list[int]] = {}
         counts: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0, 0, 0])
         for dataset in args.dataset:
             for key, c in probe(dataset, stride=args.stride, min_height=args.min_height,
-                                min_visible=args.min_visible, lumas=lumas).items():
+                                min_visible=args.min_visible, lumas=lumas, by_motion=by_motion).items():
                 counts[key] = [a + b for a, b in zip(counts[key], c)]
         if args.colmap and len(args.dataset) > 1:
             ap.error("--colmap takes the observations of one DATASET")
@@ -183,6 +259,14 @@ def main() -> None:
         pooled = [a for (q, _), v in lumas.items() if k in (q, "all") for a in v]
         print(f"| **{k}** | all | {frames} | {tp + fn} | {_share(tp, tp + fn)} | {_share(tp, tp + fp)} | "
               f"{_luma(pooled)} |")
+    if by_motion:
+        print("\nrecall by what the people do and how tall they are (whole-body box):\n")
+        print("| quality | motion | height | people | recall |\n|---|---|---|---|---|")
+        for (quality, kind, band), (found, n) in sorted(by_motion.items()):
+            print(f"| {quality} | {kind} | {band} | {n} | {_share(found, n)} |")
+    if args.sheet is not None:
+        pairs = contact_sheet(args.dataset, args.sheet)
+        print(f"\ncontact sheet of {pairs} sequence(s) in both qualities: {args.sheet}")
     if shares:
         print("\n| camera | frames | registered by COLMAP |\n|---|---|---|")
         for heuristic, (reg, n) in sorted(shares.items()):

@@ -80,9 +80,15 @@ def parser() -> argparse.ArgumentParser:
                     help="auto (default): final (Cycles) where Blender finds a GPU, else preview (Workbench)")
     ap.add_argument("--samples", type=int, default=16, help="Cycles samples for --quality final (default 16)")
     ap.add_argument("--no-denoise", action="store_true", help="turn Cycles denoising off")
+    ap.add_argument("--motion-blur", type=float, default=0.0, metavar="SHUTTER",
+                    help="--quality final only: blur the RGB with a shutter open SHUTTER frame intervals (0-1), "
+                         "centred on each frame (default 0: off); ground truth, masks and depth stay of the frame")
     ap.add_argument("--camera", default="random", choices=CAMERA_CHOICES)
     ap.add_argument("--people", default="1-8", help="people per sequence, LO-HI (default 1-8)")
     ap.add_argument("--scenes", default=",".join(SCENE_FAMILIES), help="comma-separated scene families")
+    ap.add_argument("--hair", action="store_true",
+                    help="hair meshes over the painted hair (styles none, short, medium, ponytail drawn per person; "
+                         "they are in the masks: a person's mask covers their hair)")
     ap.add_argument("--motions", default="builtin", help="builtin (procedural library) or a folder of motion .npz")
     ap.add_argument("--workers", type=int, default=1, help="Blender processes at once (default 1)")
     ap.add_argument("--shard", default="0/1", help="K/N: make only sequences with index %% N == K (default 0/1)")
@@ -115,14 +121,15 @@ def main(argv: list[str] | None = None) -> int:
             raise HCMInputError(f"--n: expected a number of sequences >= 1, got {args.n}")
         opts = GenerateOptions(quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
                                workers=args.workers, shard=_shard(args.shard), usd=not args.no_usd, rgb=not args.no_rgb,
-                               scheduler=args.scheduler,
+                               scheduler=args.scheduler, motion_blur=args.motion_blur,
                                progress=not args.quiet, only=_only(args.only, args.n))
         if args.from_spec:
             return generate_from_spec(Path(args.from_spec), Path(args.out), opts)
         config = GeneratorConfig(seed=args.seed, n_frames=args.frames, fps=args.fps, width=width, height=height,
                                  camera=args.camera, people=_range(args.people), motions=args.motions,
                                  scenes=tuple(s.strip() for s in args.scenes.split(",") if s.strip()),
-                                 quality=args.quality, samples=args.samples, denoise=not args.no_denoise)
+                                 quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
+                                 hair=args.hair)
         return generate_dataset(config, Path(args.out), n=args.n, options=opts)
     except HCMInputError as e:
         print(f"hcm-generate: {e}", file=sys.stderr)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator.pipeline import GENERATOR_VERSION, generate_sequence, has_rgb, is_complete
+from generator.render.motion_blur import MAX_SHUTTER
 from generator.spec import (CONTENT_FIELDS, GeneratorConfig, make_spec, motion_source, read_spec, sequence_name,
                             spec_assets)
 from hcm.errors import FormatError, HCMInputError
@@ -52,12 +53,19 @@ class GenerateOptions:
     only: tuple[int, ...] | None = None
     #: a dask.distributed scheduler's address: sequences become its tasks (generator/distributed.py)
     scheduler: str | None = None
+    #: ``final``'s shutter in frame intervals (0: no motion blur; generator/render/motion_blur.py)
+    motion_blur: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.workers, int) or not 1 <= self.workers <= 64:
             raise HCMInputError(f"--workers: expected an integer in [1, 64], got {self.workers!r}")
         if self.quality not in ("auto", "final", "preview"):
             raise HCMInputError(f"--quality: expected auto, final or preview, got {self.quality!r}")
+        if not (isinstance(self.motion_blur, (int, float)) and 0.0 <= self.motion_blur <= MAX_SHUTTER):
+            raise HCMInputError(f"--motion-blur: expected a shutter in [0, {MAX_SHUTTER:g}] frame intervals, got "
+                                f"{self.motion_blur!r}")
+        if self.motion_blur > 0 and self.quality != "final":
+            raise HCMInputError(f"--motion-blur: only --quality final (Cycles) blurs; got --quality {self.quality}")
 
 
 def anny_cache_ready() -> bool:
@@ -130,7 +138,8 @@ def _worker(task: dict, events) -> dict:
             events.put((name, i))
 
     res = generate_sequence(spec, task["out"], quality=task["quality"], samples=task["samples"],
-                            denoise=task["denoise"], usd=task["usd"], rgb=task.get("rgb", True), on_frame=on_frame)
+                            denoise=task["denoise"], usd=task["usd"], rgb=task.get("rgb", True),
+                            motion_blur=task.get("motion_blur", 0.0), on_frame=on_frame)
     return {"name": name, "timings": res.timings}
 
 
@@ -196,7 +205,7 @@ def _check_config(out: Path, config: GeneratorConfig) -> None:
     before = data.get("generator", {}).get("config") if isinstance(data, dict) else None
     if not isinstance(before, dict):
         raise FormatError(index, "generator.config", "the configuration of the dataset", repr(before)[:80])
-    defaults = GeneratorConfig().to_dict()
+    defaults = GeneratorConfig().all_fields()
     if set(before) - set(defaults):
         raise FormatError(index, "generator.config", f"keys among {sorted(defaults)}",
                           repr(sorted(set(before) - set(defaults)))[:80])
@@ -211,13 +220,18 @@ def _check_config(out: Path, config: GeneratorConfig) -> None:
                             "use another --out or the same settings")
 
 
+def _complete_metas(out: Path):
+    """``(folder, meta.json)`` of each complete sequence already in ``out``, in name order."""
+    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
+        if is_complete(seq):
+            yield seq, load_json(seq / "meta.json")
+
+
 def _check_quality(out: Path, quality: str) -> None:
     """A dataset keeps one quality: the complete sequences already in ``out`` must have ``quality``
     (index.json and the datasheet would otherwise call preview frames final, or the other way)."""
-    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
-        if not is_complete(seq):
-            continue
-        was = load_json(seq / "meta.json").get("quality")
+    for seq, meta in _complete_metas(out):
+        was = meta.get("quality")
         if was is not None and was != quality:
             raise HCMInputError(f"{out}: holds sequences rendered at quality {was} ({seq.name}); rerun with "
                                 f"--quality {was} or use another --out")
@@ -226,10 +240,21 @@ def _check_quality(out: Path, quality: str) -> None:
 def _check_rgb(out: Path, rgb: bool) -> None:
     """A dataset has RGB frames in every sequence or in none (``--no-rgb``): the complete sequences already
     in ``out`` must agree."""
-    for seq in sorted(p for p in out.iterdir() if p.is_dir() and p.name.startswith("seq_")):
-        if is_complete(seq) and has_rgb(load_json(seq / "meta.json")) != rgb:
+    for seq, meta in _complete_metas(out):
+        if has_rgb(meta) != rgb:
             raise HCMInputError(f"{out}: holds sequences {'without' if rgb else 'with'} RGB frames ({seq.name}); "
                                 f"rerun {'with' if not rgb else 'without'} --no-rgb or use another --out")
+
+
+def _check_motion_blur(out: Path, shutter: float) -> None:
+    """A dataset's RGB is blurred with one shutter or not at all: the complete sequences already in ``out``
+    must agree (their ``meta.json`` ``motion_blur``)."""
+    for seq, meta in _complete_metas(out):
+        blur = meta.get("motion_blur")
+        was = float(blur["shutter"]) if isinstance(blur, dict) and "shutter" in blur else 0.0
+        if was != shutter:
+            raise HCMInputError(f"{out}: holds sequences rendered with motion blur {was:g} ({seq.name}); rerun with "
+                                f"--motion-blur {was:g} or use another --out")
 
 
 def _clean_leftovers(out: Path, names: set[str]) -> None:
@@ -263,6 +288,7 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
     if todo:
         _check_quality(out, quality)
         _check_rgb(out, options.rgb)
+        _check_motion_blur(out, options.motion_blur if options.rgb else 0.0)
         warm_body_cache(config.body_model)
     _clean_leftovers(out, {sequence_name(i) for i in todo})
     done_before = len(mine) - len(todo)
@@ -271,8 +297,8 @@ def generate_dataset(config: GeneratorConfig, out: Path, *, n: int, options: Gen
           f"{config.width}x{config.height}, {config.n_frames} frames, "
           + (f"on the cluster of {options.scheduler}" if options.scheduler else f"{options.workers} worker(s)"))
     tasks = [{"config": config.to_dict(), "index": i, "out": str(out), "quality": quality,
-              "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
-             for i in todo]
+              "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb,
+              "motion_blur": options.motion_blur} for i in todo]
     start = time.perf_counter()
     errors = _make(tasks, config.n_frames, options) if tasks else []
     # What a lost process left of a sequence that another one then finished (a cluster reschedules it).
@@ -294,7 +320,8 @@ def generate_from_spec(spec_path: Path, out: Path, options: GenerateOptions) -> 
     quality = resolve_quality(options.quality)
     warm_body_cache(spec.body_model)
     task = {"spec_path": str(spec_path.resolve()), "index": spec.index, "out": str(out), "quality": quality,
-            "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb}
+            "samples": options.samples, "denoise": options.denoise, "usd": options.usd, "rgb": options.rgb,
+            "motion_blur": options.motion_blur}
     errors = _make([task], spec.n_frames, options)
     write_dataset_files(out, _config_of_folder(out) or spec_config(spec, quality=quality, options=options))
     for e in errors:

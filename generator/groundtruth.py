@@ -11,7 +11,7 @@ Definitions (docs/groundtruth.md):
   arm or torso (the surface is further in front) is *not* visible: self-occlusion counts;
 - ``bbox``: box of the person's mask pixels, xyxy in pixel-edge coordinates (``xmin - 0.5 …
   xmax + 0.5``); all zeros when no pixel is visible;
-- ``bbox_full``: box of the projected mesh vertices (camera depth > 0), clipped to the image
+- ``bbox_full``: box of the projected mesh vertices, hair included (camera depth > 0), clipped to the image
   (``-0.5 … W - 0.5``); all zeros when the body is entirely outside;
 - ``visible_fraction``: mask pixels / pixels of the person rendered alone (the renderer's solo pass);
   0 when the person covers no pixel even alone;
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from generator.hair import PosedHair
 from hcm.conventions import FOOT_JOINTS
 from hcm.geometry import project_points
 from hcm.io.dataset import CameraTrack, PersonGT
@@ -116,6 +117,14 @@ class BodyTrack:
     vertices: np.ndarray
     contacts: np.ndarray
     bone_poses: np.ndarray | None = None
+    #: the hair mesh over the sequence (``--hair``, generator/hair.py), part of the person's mask and box
+    hair: PosedHair | None = None
+
+    def outline_vertices(self, t: slice = slice(None)) -> np.ndarray:
+        """``(T, V [+ V_hair], 3)``: the body's vertices and its hair's, all that the person's mask covers."""
+        if self.hair is None:
+            return self.vertices[t]
+        return np.concatenate([self.vertices[t], self.hair.vertices[t]], axis=1)
 
 
 class FrameLabeler:
@@ -158,7 +167,7 @@ def ground_truth_from_labels(bodies: list[BodyTrack], camera: CameraTrack, label
     return [PersonGT(index=i, frames=np.arange(labels.n_frames), phenotype=np.asarray(b.phenotype, dtype=np.float64),
                      global_orient=b.global_orient, body_pose=b.body_pose, transl=b.transl,
                      joints_world=b.joints_world, joints_2d=labels.proj[i][0], joint_visible=labels.visible[i],
-                     bbox=labels.bbox[i], bbox_full=full_boxes(b.vertices, K, R, t, width, height),
+                     bbox=labels.bbox[i], bbox_full=full_boxes(b.outline_vertices(), K, R, t, width, height),
                      visible_fraction=frac[:, i].copy(), keypoints_coco_2d=project(b.coco17_world, K, R, t)[0],
                      contacts=b.contacts)
             for i, b in enumerate(bodies)]

@@ -79,6 +79,8 @@ class Look:
             (one of :data:`LOWER_PATTERNS`) as for the shirt.
         shoes: shoe colour.
         seed: seed of the printed pattern's noise.
+        hair_style: one of :data:`generator.hair.HAIR_STYLES`: the hair mesh over the painted hair
+            (``none``: painted only; only ``hcm-generate --hair`` gives others, generator/hair.py).
     """
 
     skin: Color
@@ -93,10 +95,13 @@ class Look:
     lower_pattern: str
     shoes: Color
     seed: int
+    hair_style: str = "none"
 
     def __post_init__(self) -> None:
+        from generator.hair import HAIR_STYLES
+
         for key, allowed in (("shirt_pattern", SHIRT_PATTERNS), ("sleeve", SLEEVES), ("lower_kind", LOWER_KINDS),
-                             ("lower_pattern", LOWER_PATTERNS)):
+                             ("lower_pattern", LOWER_PATTERNS), ("hair_style", HAIR_STYLES)):
             if getattr(self, key) not in allowed:
                 raise FormatError("look", key, f"one of {allowed}", repr(getattr(self, key)))
         for key in ("skin", "hair", "shirt_color", "shirt_accent", "lower_color", "lower_accent", "shoes"):
@@ -114,7 +119,8 @@ class Look:
                 "shirt_accent": list(self.shirt_accent), "shirt_pattern": self.shirt_pattern,
                 "sleeve": self.sleeve, "lower_kind": self.lower_kind, "lower_color": list(self.lower_color),
                 "lower_accent": list(self.lower_accent), "lower_pattern": self.lower_pattern,
-                "shoes": list(self.shoes), "seed": int(self.seed)}
+                "shoes": list(self.shoes), "seed": int(self.seed)} | (
+                    {} if self.hair_style == "none" else {"hair_style": self.hair_style})
 
     @classmethod
     def from_dict(cls, d: dict) -> Look:
@@ -127,7 +133,8 @@ class Look:
                 raise FormatError("look", k, "a value (key missing)")
         if isinstance(d["seed"], bool) or not isinstance(d["seed"], int):
             raise FormatError("look", "seed", "an integer", repr(d["seed"]))
-        return cls(*(tuple(d[k]) if isinstance(d[k], list) else d[k] for k in keys[:-1]), int(d["seed"]))
+        return cls(*(tuple(d[k]) if isinstance(d[k], list) else d[k] for k in keys[:-1]), int(d["seed"]),
+                   d.get("hair_style", "none"))
 
 
 def sample_look(rng: np.random.Generator) -> Look:
@@ -200,6 +207,11 @@ def body_uv(model) -> np.ndarray:
 #: Zones: finer than body parts, independent of the look. Garments cover sets of zones.
 ZONES: tuple[str, ...] = ("skin", "hair", "eyes", "torso", "hips", "upper_arm_top", "upper_arm_low", "forearm",
                           "thigh_top", "thigh_mid", "thigh_low", "shin", "foot")
+
+
+def face_zones(model) -> np.ndarray:
+    """The zone (an index into :data:`ZONES`) of every face ``(F,)`` of ``model``'s mesh."""
+    return _face_zones(model)[0]
 
 
 @functools.lru_cache(maxsize=4)

@@ -26,6 +26,7 @@ import numpy as np
 
 from generator.scenes import Lighting
 from generator.groundtruth import BodyTrack, FrameLabeler, ground_truth_from_labels, terrain_contacts
+from generator.hair import posed_hair
 from generator.scenes.static import static_scene
 from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
 from hcm.body import get_body_model
@@ -63,8 +64,9 @@ def body_tracks(content: SequenceContent) -> list[BodyTrack]:
         fw = body.forward(p.phenotype, p.global_orient, p.body_pose, p.transl)
         contacts = terrain_contacts(fw.joints, content.spec.fps, body.rest_joints(p.phenotype),
                                     float(body.rest_sole_z(p.phenotype)), content.scene.terrain_height)
+        hair = posed_hair(p.spec.look.hair_style, body, p.phenotype, fw.bone_poses)
         out.append(BodyTrack(p.phenotype, p.global_orient, p.body_pose, p.transl, fw.joints, fw.coco17,
-                             fw.vertices.astype(np.float32), contacts, fw.bone_poses))
+                             fw.vertices.astype(np.float32), contacts, fw.bone_poses, hair))
     return out
 
 
@@ -73,7 +75,7 @@ def _material_key(material) -> str:
 
 
 def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quality: str, samples: int = 16,
-                     denoise: bool = True):
+                     denoise: bool = True, motion_blur: float = 0.0, final_lighting: str = "physical"):
     """The plain-data :class:`~generator.render.blender.RenderJob` of a realised sequence: the scene's
     textured terrain and obstacles (instance 0), then person ``i`` as instance ``i + 1`` with its look."""
     from generator.looks import body_uv, paint_body_texture
@@ -102,22 +104,29 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
     for i, (p, b) in enumerate(zip(content.people, bodies)):
         key = f"person_{i}"
         textures[key] = paint_body_texture(p.spec.look, model, size=BODY_TEXTURE_SIZE)
-        meshes.append(RenderMesh(key, model.faces, b.vertices, color=tuple(p.spec.look.skin),
-                                 instance_id=i + 1, uv=uv, texture=key))
+        faces, vertices, corners = model.faces, b.vertices, uv
+        if b.hair is not None:  # one mesh a person: the hair is theirs in every pass, its UVs on their texture
+            faces = np.vstack([faces, b.hair.faces + b.vertices.shape[1]])
+            vertices, corners = b.outline_vertices(), np.concatenate([uv, b.hair.uv])
+        meshes.append(RenderMesh(key, faces, vertices, color=tuple(p.spec.look.skin),
+                                 instance_id=i + 1, uv=corners, texture=key))
     cam = content.camera
     lighting = getattr(content.scene, "lighting", None) or DEFAULT_LIGHTING
     return RenderJob(spec.width, spec.height, cam.K, cam.R_cw, cam.t_cw, meshes,
                      world_color=tuple(lighting.sky_horizon_color), textures=textures, lighting=lighting,
-                     quality=quality, samples=samples, denoise=denoise)
+                     quality=quality, samples=samples, denoise=denoise, motion_blur=motion_blur,
+                     final_lighting=final_lighting)
 
 
 def sequence_meta(spec: SequenceSpec, content: SequenceContent, *, quality: str, rgb: bool = True,
-                  exposure: float | None = None, usd: bool = True) -> dict:
+                  exposure: float | None = None, usd: bool = True, motion_blur: float = 0.0) -> dict:
     """``meta.json`` (docs/formats.md): what a user of the sequence needs to know, JSON-ready. ``"rgb":
     false`` only in a sequence made without RGB frames (``--no-rgb``), ``"usd": false`` only in one made
     without ``scene.usdc`` (``--no-usd``); otherwise the keys are absent. ``exposure``: the stops the RGB
-    frames were exposed by (auto exposure), where there are any."""
-    return (({} if rgb else {"rgb": False}) | ({} if usd else {"usd": False})
+    frames were exposed by (auto exposure), where there are any; ``"motion_blur"`` (the shutter, in frame
+    intervals, centred on the frame) only in a sequence whose RGB frames are blurred."""
+    blur = {"motion_blur": {"shutter": float(motion_blur), "position": "center"}} if rgb and motion_blur > 0 else {}
+    return (({} if rgb else {"rgb": False}) | ({} if usd else {"usd": False}) | blur
             | ({} if exposure is None else {"exposure": float(exposure)})) | {
         "name": spec.name, "seed": int(spec.seed), "dataset_seed": int(spec.dataset_seed), "index": int(spec.index),
         "scene": content.scene.id, "scene_family": content.scene.family, "indoor": bool(content.scene.indoor),
@@ -140,10 +149,12 @@ def tmp_dir_for(out_root: Path, name: str) -> Path:
 
 
 def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str = "preview", samples: int = 16,
-                      denoise: bool = True, usd: bool = True, rgb: bool = True,
+                      denoise: bool = True, usd: bool = True, rgb: bool = True, motion_blur: float = 0.0,
+                      final_lighting: str = "physical",
                       on_frame: Callable[[int], None] | None = None) -> SequenceResult:
     """Render ``spec`` and write its complete folder ``out_root/<spec.name>`` (replacing a broken one);
-    ``rgb=False`` skips the RGB pass (the ground truth, masks and depth are the same bytes)."""
+    ``rgb=False`` skips the RGB pass (the ground truth, masks and depth are the same bytes);
+    ``motion_blur`` and ``final_lighting`` are ``final``'s (generator/render/blender.py ``RenderJob``)."""
     from generator.render.blender import render
 
     out_root = Path(out_root)
@@ -164,7 +175,8 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir()
-    job = build_render_job(content, bodies, quality=quality, samples=samples, denoise=denoise)
+    job = build_render_job(content, bodies, quality=quality, samples=samples, denoise=denoise, motion_blur=motion_blur,
+                           final_lighting=final_lighting)
     lap("render_job")
     labels = FrameLabeler(bodies, content.camera)  # labelled in the render loop: no frame is read back
     result = render(job, tmp, on_frame=on_frame, on_labels=labels.add, rgb=rgb)
@@ -175,7 +187,8 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     people = ground_truth_from_labels(bodies, content.camera, labels, result.unoccluded_pixels, width=spec.width,
                                       height=spec.height)
     exposure = float(result.exposure) if rgb else None
-    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb, exposure=exposure, usd=usd),
+    seq = SequenceGT(spec.name, sequence_meta(spec, content, quality=quality, rgb=rgb, exposure=exposure, usd=usd,
+                                              motion_blur=motion_blur),
                      content.camera, people)
     write_sequence(tmp, seq)
     write_spec(tmp / "spec.json", spec)
@@ -188,7 +201,12 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
                                                      "rgb": rgb, "device": result.device, "exposure": exposure,
-                                                     "metered_luma": result.metered_luma, "timings_s": timings},
+                                                     "metered_luma": result.metered_luma,
+                                                     "final_lighting": result.final_lighting,
+                                                     "sky_strength": result.sky_strength,
+                                                     "motion_blur": float(motion_blur),
+                                                     "per_frame_s": [float(v) for v in result.per_frame_seconds],
+                                                     "timings_s": timings},
                                                     indent=1) + "\n")
     final = out_root / spec.name
     if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic
@@ -212,9 +230,10 @@ def write_usd(path: Path, job, bodies: list[BodyTrack], *, body_model: str, fps:
             b = bodies[m.instance_id - 1]
             rig = model.rig(b.phenotype) if b.bone_poses is not None else None
             if rig is not None:
-                extent = np.stack([b.vertices.min(axis=1), b.vertices.max(axis=1)], axis=1)
+                outline = b.outline_vertices()
+                extent = np.stack([outline.min(axis=1), outline.max(axis=1)], axis=1)
                 skinned.append(UsdSkinnedBody(m.name, rig, b.bone_poses, np.asarray(m.color, dtype=np.float64),
-                                              extent))
+                                              extent, b.hair))
                 continue
         kind = ("person" if m.instance_id > 0 else
                 "terrain" if m.name == "terrain" or m.name.startswith("ground_") else "obstacle")

@@ -21,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ import numpy as np
 from generator.cameras import (
     CAMERA_CHOICES, HEURISTICS, CameraPlacementError, Subject, camera_from_dict, camera_to_dict, sample_camera,
 )
+from generator.hair import hair_style_for
 from generator.looks import Look, sample_look
 from generator.placement import PlacementError, ProceduralMotions, place_motion, place_people
 from generator.scenes import SCENE_FAMILIES, Scene, sample_scene
@@ -111,6 +112,8 @@ class GeneratorConfig:
     denoise: bool = True
     #: The body model (``hcm.body.get_body_model`` name) that shapes, places and poses every person.
     body_model: str = "anny"
+    #: Hair meshes (``--hair``, generator/hair.py): each person's style drawn from its look's seed.
+    hair: bool = False
 
     def __post_init__(self) -> None:
         def bad(key: str, expected: str) -> HCMInputError:
@@ -142,12 +145,23 @@ class GeneratorConfig:
             raise bad("samples", "an integer in [1, 4096]")
         if self.body_model not in BODY_MODELS:
             raise bad("body_model", "one of " + ", ".join(BODY_MODELS))
+        if not isinstance(self.hair, bool):
+            raise bad("hair", "true or false")
         if self.motions != "builtin" and not Path(self.motions).is_dir():
             raise HCMInputError(f"--motions: expected 'builtin' or a folder of motion .npz files, got {self.motions!r}")
 
-    def to_dict(self) -> dict[str, Any]:
+    def all_fields(self) -> dict[str, Any]:
+        """Every field, JSON-ready."""
         d = asdict(self)
         d["people"], d["scenes"] = list(self.people), list(self.scenes)
+        return d
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``index.json`` records: every field, but ``hair`` only when on (so a dataset made without
+        ``--hair`` keeps the generator block, and with it its ledger identity, of before the option)."""
+        d = self.all_fields()
+        if not self.hair:
+            del d["hair"]
         return d
 
     @classmethod
@@ -164,7 +178,7 @@ class GeneratorConfig:
 
     def content(self) -> dict[str, Any]:
         """The fields that decide what a sequence contains (a rerun into a folder must match them)."""
-        d = self.to_dict()
+        d = self.all_fields()
         return {k: d[k] for k in CONTENT_FIELDS}
 
     def asset_folders(self) -> tuple[Path, ...]:
@@ -176,7 +190,8 @@ class GeneratorConfig:
         return tuple(dict.fromkeys(folders))
 
 
-CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes", "body_model")
+CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes", "body_model",
+                  "hair")
 
 
 # --------------------------------------------------------------------------------------------- spec
@@ -377,6 +392,8 @@ def _draw(config: GeneratorConfig, seed: int, attempt: int, source, index: int) 
     placement = place_people(scene, source, rng, n_people=n_people, clearance=PERSON_CLEARANCE, body_model=body)
     rng = stage_rng(seed, attempt, "looks")
     looks = [sample_look(rng) for _ in placement.people]
+    if config.hair:  # from each look's seed: no other draw moves
+        looks = [replace(look, hair_style=hair_style_for(look.seed)) for look in looks]
     people = [PersonSpec(p.motion_id, p.motion_source, p.yaw, p.pivot, p.offset, p.phenotype, look)
               for p, look in zip(placement.people, looks)]
     joints = tuple(body.joints(np.asarray(p.phenotype), p.global_orient, p.body_pose, p.transl)

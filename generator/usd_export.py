@@ -47,13 +47,15 @@ class UsdMesh:
 class UsdSkinnedBody:
     """One person as a UsdSkel body: the ``rig`` (:class:`hcm.body.rig.BodyRig`) posed by
     ``bone_poses (T, J, 4, 4)`` (world, column-vector), ``color (3,)`` linear RGB. ``extent (T, 2, 3)``,
-    the posed mesh's min and max corner per frame, is written as the body's bounds."""
+    the posed mesh's min and max corner per frame, is written as the body's bounds. ``hair``
+    (:class:`generator.hair.PosedHair`, or None) becomes a second mesh bound rigidly to its bone."""
 
     name: str
     rig: BodyRig
     bone_poses: np.ndarray
     color: np.ndarray
     extent: np.ndarray
+    hair: object | None = None
 
 
 def opencv_to_usd_camera(K: np.ndarray, width: int, height: int, *,
@@ -236,6 +238,16 @@ def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
     binding.CreateJointWeightsPrimvar(False, k).Set(
         Vt.FloatArray.FromNumpy(np.ascontiguousarray(rig.skin_weights, dtype=np.float32).reshape(-1)))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    if body.hair is not None:  # rigid skinning: every point on the one bone (a constant joint index)
+        hair = _define_triangles(stage, f"{root_path}/Hair", body.hair.faces, body.color)
+        rest = np.ascontiguousarray(body.hair.rest_vertices, dtype=np.float32)
+        hair.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
+        hair.CreateExtentAttr(_extent(rest))
+        binding = UsdSkel.BindingAPI.Apply(hair.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(body.hair.bone)]))
+        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 
 
 def _add_camera(stage, K: np.ndarray, R_cw: np.ndarray, t_cw: np.ndarray, width: int, height: int,
@@ -308,10 +320,11 @@ def write_scene_usd(path: str | Path, *, meshes: Sequence[UsdMesh], K: np.ndarra
         raise
 
 
-def posed_points(stage, prim_path: str, time: float) -> np.ndarray:
+def posed_points(stage, prim_path: str, time: float, *, mesh: str = "Mesh") -> np.ndarray:
     """World vertices ``(V, 3)`` of the mesh or UsdSkel body at ``prim_path`` at time code ``time``, read
     back as a USD reader poses them (``UsdSkel.SkinningQuery.ComputeSkinnedPoints`` for a SkelRoot, the
-    point cache of a mesh); float64 of USD's float32."""
+    point cache of a mesh); float64 of USD's float32. ``mesh``: which of a body's skinned meshes
+    (``Mesh`` the body, ``Hair`` its hair where there is one)."""
     from pxr import Usd, UsdGeom, UsdSkel
 
     prim = stage.GetPrimAtPath(prim_path)
@@ -325,11 +338,11 @@ def posed_points(stage, prim_path: str, time: float) -> np.ndarray:
     root = UsdSkel.Root(prim)
     cache.Populate(root, Usd.PrimDefaultPredicate)
     bindings = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
-    if len(bindings) != 1 or len(bindings[0].GetSkinningTargets()) != 1:
-        raise HCMInputError(f"{prim_path}: expected one skeleton skinning one mesh")
-    binding = bindings[0]
+    targets = [t for t in bindings[0].GetSkinningTargets() if t.GetPrim().GetName() == mesh] if len(bindings) == 1 else []
+    if len(targets) != 1:
+        raise HCMInputError(f"{prim_path}: expected one skeleton skinning a mesh named {mesh!r}")
+    binding, target = bindings[0], targets[0]
     xforms = cache.GetSkelQuery(binding.GetSkeleton()).ComputeSkinningTransforms(time)
-    target = binding.GetSkinningTargets()[0]
     points = UsdGeom.Mesh(target.GetPrim()).GetPointsAttr().Get(time)
     if xforms is None or points is None or not target.ComputeSkinnedPoints(xforms, points, time):
         raise HCMInputError(f"{prim_path}: UsdSkel could not pose the body at time {time}")

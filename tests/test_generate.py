@@ -327,6 +327,94 @@ def test_a_bad_motions_folder_or_out_path_exits_2_before_a_worker_starts(tmp_pat
     assert not (tmp_path / "ds").exists()
 
 
+@pytest.mark.parametrize("args, expected", [
+    (["--motion-blur", "0.5"], "hcm-generate: --motion-blur: only --quality final (Cycles) blurs; got --quality preview"),
+    (["--quality", "final", "--motion-blur", "1.5"], "hcm-generate: --motion-blur: expected a shutter in [0, 1] "
+                                                     "frame intervals, got 1.5")])
+def test_bad_motion_blur_exits_2_with_one_line(tmp_path, args, expected):
+    r = generate(tmp_path / "ds", "--n", "1", *args)
+    assert r.returncode == 2 and r.stderr.strip() == expected, r.stderr[-2000:]
+    assert not (tmp_path / "ds").exists()
+
+
+@pytest.mark.slow
+def test_motion_blur_is_recorded_and_leaves_the_ground_truth_exact(dataset, tmp_path):
+    """``final`` with a shutter: meta.json and render_log.json say so, and the labels are the frame's own: the
+    same people.npz and masks as the preview sequence of the same config, and hcm-check passes."""
+    out = tmp_path / "blur"
+    r = generate(out, "--n", "1", "--seed", "0", "--quality", "final", "--samples", "2", "--motion-blur", "0.5")
+    assert r.returncode == 0, r.stderr[-3000:]
+    seq, preview = out / "seq_00000", dataset / "seq_00000"
+    assert json.loads((seq / "meta.json").read_text())["motion_blur"] == {"shutter": 0.5, "position": "center"}
+    assert "motion_blur" not in json.loads((preview / "meta.json").read_text())
+    log = json.loads((seq / "render_log.json").read_text())
+    assert log["motion_blur"] == 0.5 and log["final_lighting"] == "physical" and log["sky_strength"] > 0
+    assert (seq / "people.npz").read_bytes() == (preview / "people.npz").read_bytes()
+    for i in range(8):
+        np.testing.assert_array_equal(read_mask_png(frame_path(seq, "masks", i)),
+                                      read_mask_png(frame_path(preview, "masks", i)))
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
+    # Going on without the shutter would mix blurred and sharp frames under one index: refused.
+    r = generate(out, "--n", "2", "--seed", "0", "--quality", "final", "--samples", "2")
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1] == (
+        f"hcm-generate: {out}: holds sequences rendered with motion blur 0.5 (seq_00000); rerun with "
+        "--motion-blur 0.5 or use another --out"), r.stderr[-2000:]
+
+
+def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
+    """``--hair``: the same people (joints bit for bit) with hair meshes that their masks cover: more
+    pixels alone than in the painted-only run of the same config where a person has a style, and hcm-check's
+    mask and depth checks (visible joints on their own mask: at least 98%) pass."""
+    out = tmp_path / "hair"
+    r = generate(out, "--n", "3", "--seed", "0", "--workers", "2", "--hair")
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
+    assert json.loads((out / "index.json").read_text())["generator"]["config"]["hair"] is True
+    assert "hair" not in json.loads((dataset / "index.json").read_text())["generator"]["config"]
+    styled = 0
+    for name in ("seq_00000", "seq_00001", "seq_00002"):
+        meta = json.loads((out / name / "meta.json").read_text())
+        with_hair, without = Dataset(out).sequence(name), Dataset(dataset).sequence(name)
+        for i, (a, b) in enumerate(zip(with_hair.people, without.people)):
+            np.testing.assert_array_equal(a.joints_world, b.joints_world)
+            style = meta["people"][i]["look"].get("hair_style", "none")
+            # The pixels the person covers with nothing in front (mask / visible fraction: the solo render's).
+            alone = []
+            for d, person in ((out, a), (dataset, b)):
+                mask = np.array([np.count_nonzero(read_mask_png(frame_path(d / name, "masks", int(t))) == i + 1)
+                                 for t in person.frames])
+                vf = person.visible_fraction
+                alone.append(float(np.sum(np.divide(mask, vf, out=np.zeros(len(vf)), where=vf > 0))))
+            if style != "none" and alone[1] > 0:  # a styled person in the picture
+                styled += 1
+                assert alone[0] > alone[1], (name, i, style, alone)
+            # the whole-body box holds the mask's, hair included
+            inside = (a.bbox[:, 0] >= a.bbox_full[:, 0] - 0.5) & (a.bbox[:, 2] <= a.bbox_full[:, 2] + 0.5)
+            assert np.all(inside | (a.bbox.sum(axis=1) == 0))
+    assert styled >= 2
+    # scene.usdc: each styled person's hair is a mesh bound to the head joint; USD poses it as rendered.
+    from pxr import Usd
+
+    from generator.hair import posed_hair
+    from generator.usd_export import posed_points
+
+    seq = Dataset(out).sequence("seq_00000")
+    meta = json.loads((out / "seq_00000" / "meta.json").read_text())
+    stage = Usd.Stage.Open(str(out / "seq_00000" / "scene.usdc"))
+    model = get_body_model("anny")
+    for i, p in enumerate(seq.people):
+        style = meta["people"][i]["look"].get("hair_style", "none")
+        if style == "none":
+            continue
+        out_i = model.forward(p.phenotype, p.global_orient, p.body_pose, p.transl)
+        hair = posed_hair(style, model, p.phenotype, out_i.bone_poses)
+        for t in (0, 7):
+            usd = posed_points(stage, f"/World/People/person_{i}", float(p.frames[t]), mesh="Hair")
+            assert np.abs(usd - hair.vertices[t]).max() < 1e-4
+
+
 def test_rerun_with_other_settings_is_refused(dataset):
     r = generate(dataset, "--n", "3", "--seed", "5")
     assert r.returncode == 2 and "seed" in r.stderr

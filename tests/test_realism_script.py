@@ -55,3 +55,14 @@ def test_people_luma_column_says_the_band(realism):
     assert realism._luma([np.array([0.1, 0.5]), np.array([0.6])]) == "0.500"
     assert realism._luma([np.array([0.05, 0.1, 0.2])]) == "0.100 (out of band)"
     assert realism._luma([]) == "—"
+
+
+def test_people_found_and_motion_kinds(realism):
+    a, b = [0, 0, 10, 20], [100, 0, 110, 20]
+    found, fp = realism.match_people(np.array([b, [50, 50, 60, 70]]), np.array([a, b]), np.zeros((0, 4)))
+    assert found.tolist() == [False, True] and fp == 1
+    assert realism.match_frame(np.array([b, [50, 50, 60, 70]]), np.array([a, b]), np.zeros((0, 4))) == (1, 1, 1)
+    assert realism.motion_kind("builtin/walk_curved/6392fc13e74d-skel408b32fb") == "walk"
+    assert realism.motion_kind("builtin/jog/ab12") == "run"
+    assert realism.motion_kind("builtin/turn_in_place/ab12") == "in place"
+    assert realism.motion_kind("cmu/02_01") == "other"

@@ -27,14 +27,15 @@ def run_job(job: RenderJob, out) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def scene_job(**kw) -> RenderJob:
-    """A walking Anny body on a checker-textured ground, lit by LIGHT."""
+def scene_job(*, pan: float = 0.0, **kw) -> RenderJob:
+    """A walking Anny body on a checker-textured ground, lit by LIGHT; ``pan`` moves the camera sideways
+    by that many metres a frame."""
     body = get_body_model("anny")
     motion = sample("walk_straight", np.random.default_rng(1), n_frames=T)
     out = body.forward(MID_PHENOTYPE, motion.global_orient, motion.body_pose, motion.transl)
     sole = body.rest_sole_z(MID_PHENOTYPE)
     target = out.joints[:, 0].mean(axis=0)
-    eye = np.tile(target + [1.5, -3.5, 0.8], (T, 1))
+    eye = np.tile(target + [1.5, -3.5, 0.8], (T, 1)) + np.outer(np.arange(T), [pan, 0.0, 0.0])
     R_cw = look_at_R_cw(eye, np.tile(target, (T, 1)))
     t_cw = -np.einsum("tij,tj->ti", R_cw, eye)
     K = np.tile(np.array([[150.0, 0, W / 2 - 0.5], [0, 150.0, H / 2 - 0.5], [0, 0, 1]]), (T, 1, 1))
@@ -73,6 +74,33 @@ def test_final_renders_and_masks_match_preview(tmp_path):
                           capture_output=True, text=True, timeout=120).stdout.split()[-1]
     assert results["final"].denoise == (oidn == "True") and results["preview"].denoise is False
     assert results["final"].device in ("CPU", "OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
+
+
+def _frames(out, n):
+    return [(read_mask_png(out / "masks" / f"{i:06d}.png"), read_depth_exr(out / "depth" / f"{i:06d}.exr"),
+             read_rgb_png(out / "rgb" / f"{i:06d}.png").astype(float)) for i in range(n)]
+
+
+@pytest.mark.slow
+def test_motion_blur_blurs_the_rgb_and_nothing_else(tmp_path):
+    """A camera panning 0.5 m a frame, a shutter of one frame: the RGB loses sharpness across the pan, while
+    masks, depth and unoccluded counts are bit for bit those of the same job without blur."""
+    import json
+
+    frames, counts = {}, {}
+    for shutter in (0.0, 1.0):
+        out = tmp_path / f"blur{shutter}"
+        run = run_job(scene_job(quality="final", samples=8, motion_blur=shutter, pan=0.5), out)
+        assert run.returncode == 0, run.stderr[-3000:]
+        frames[shutter] = _frames(out, T)
+        counts[shutter] = RenderResult.from_dict(json.loads((out / "render.json").read_text())).unoccluded_pixels
+        assert not list(out.glob(".*.pc2"))  # the point caches are gone
+    np.testing.assert_array_equal(counts[1.0], counts[0.0])
+    for (m0, d0, rgb0), (m1, d1, rgb1) in zip(frames[0.0], frames[1.0]):
+        np.testing.assert_array_equal(m1, m0)
+        np.testing.assert_array_equal(d1, d0)
+        sharp, blurred = (np.abs(np.diff(rgb, axis=1)).mean() for rgb in (rgb0, rgb1))
+        assert blurred < 0.92 * sharp  # measured 0.86-0.87 of the sharp frames' horizontal detail
 
 
 DETECT = textwrap.dedent("""

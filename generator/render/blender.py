@@ -33,6 +33,8 @@ from generator.render.camera import apply_camera, blender_camera_params
 from generator.render.depth import ID_SCALE, read_id_exr
 from generator.render.exposure import EXPOSURE_TARGET, EXPOSURE_TOLERANCE, next_exposure, people_luma
 from generator.render.gpu import DEVICES, select_device
+from generator.render.motion_blur import MAX_SHUTTER, write_pc2
+from generator.render.sky import CEILING_LAMP_SIZE, FINAL_LIGHTINGS, physical_sky
 from generator.scenes.model import Lighting
 from hcm.errors import HCMInputError
 from hcm.geometry import project_points
@@ -96,7 +98,11 @@ class RenderJob:
     ``final`` (Cycles with ``samples``, ``denoise`` and ``device`` in ``auto|cpu|gpu``); ``preview_aa``
     is Workbench's anti-aliasing of the preview RGB (one of :data:`PREVIEW_AA_CHOICES`);
     ``auto_exposure`` exposes the RGB so the people's median display luma is about
-    :data:`~generator.render.exposure.EXPOSURE_TARGET` (off: exposure 0).
+    :data:`~generator.render.exposure.EXPOSURE_TARGET` (off: exposure 0); ``final_lighting`` is how
+    ``final`` draws the lighting: ``physical`` (Blender's physical sky matched to the scene's sky, ceiling
+    lamps as disk area lights, generator/render/sky.py) or ``simple`` (the sky as a vertical gradient,
+    point lamps: the lighting before the physical sky, kept for comparisons); ``motion_blur`` is
+    ``final``'s shutter in frame intervals, centred on the frame (0: off; generator/render/motion_blur.py).
     """
 
     width: int
@@ -115,6 +121,8 @@ class RenderJob:
     preview_aa: str = PREVIEW_AA
     #: meter the people on a few probe frames and expose the RGB for them (generator/render/exposure.py)
     auto_exposure: bool = True
+    final_lighting: str = "physical"
+    motion_blur: float = 0.0
 
     @property
     def n_frames(self) -> int:
@@ -133,6 +141,14 @@ class RenderJob:
             raise HCMInputError(f"RenderJob.quality: expected one of {QUALITIES}, got {self.quality!r}")
         if self.device not in DEVICES:
             raise HCMInputError(f"RenderJob.device: expected one of {DEVICES}, got {self.device!r}")
+        if self.final_lighting not in FINAL_LIGHTINGS:
+            raise HCMInputError(f"RenderJob.final_lighting: expected one of {FINAL_LIGHTINGS}, got {self.final_lighting!r}")
+        if not (isinstance(self.motion_blur, (int, float, np.floating)) and 0.0 <= self.motion_blur <= MAX_SHUTTER):
+            raise HCMInputError(f"RenderJob.motion_blur: expected a shutter in [0, {MAX_SHUTTER}] frames, got "
+                                f"{self.motion_blur!r}")
+        if self.motion_blur > 0 and self.quality != "final":
+            raise HCMInputError(f"RenderJob.motion_blur: only final (Cycles) blurs; got {self.motion_blur!r} with "
+                                f"quality {self.quality!r}")
         if self.preview_aa not in PREVIEW_AA_CHOICES:
             raise HCMInputError(f"RenderJob.preview_aa: expected one of {PREVIEW_AA_CHOICES}, got {self.preview_aa!r}")
         if not isinstance(self.samples, (int, np.integer)) or self.samples < 1:
@@ -186,6 +202,9 @@ class RenderResult:
     #: (None: not metered, ``auto_exposure`` off or no RGB)
     exposure: float = 0.0
     metered_luma: float | None = None
+    #: ``final``'s lighting (None in preview) and the physical sky's strength (None where not drawn)
+    final_lighting: str | None = None
+    sky_strength: float | None = None
 
     def to_dict(self) -> dict:
         return {"unoccluded_pixels": self.unoccluded_pixels.astype(int).tolist(),
@@ -194,14 +213,16 @@ class RenderResult:
                 "rgb_seconds": float(self.rgb_seconds), "id_seconds": float(self.id_seconds),
                 "solo_seconds": float(self.solo_seconds), "solo_renders": int(self.solo_renders),
                 "device": self.device, "denoise": bool(self.denoise), "exposure": float(self.exposure),
-                "metered_luma": None if self.metered_luma is None else float(self.metered_luma)}
+                "metered_luma": None if self.metered_luma is None else float(self.metered_luma),
+                "final_lighting": self.final_lighting,
+                "sky_strength": None if self.sky_strength is None else float(self.sky_strength)}
 
     @classmethod
     def from_dict(cls, d: dict) -> RenderResult:
         return cls(np.asarray(d["unoccluded_pixels"], dtype=np.int64).reshape(len(d["per_frame_seconds"]), -1),
                    d["render_seconds"], d["total_seconds"], np.asarray(d["per_frame_seconds"], dtype=np.float64),
                    d["rgb_seconds"], d["id_seconds"], d["solo_seconds"], d["solo_renders"], d["device"], d["denoise"],
-                   d.get("exposure", 0.0), d.get("metered_luma"))
+                   d.get("exposure", 0.0), d.get("metered_luma"), d.get("final_lighting"), d.get("sky_strength"))
 
 
 # ------------------------------------------------------------------------------------------ person boxes
@@ -321,7 +342,11 @@ def _sky_world(bpy, lighting: Lighting | None, world_color):  # pragma: no cover
     return world
 
 
-def _lights(bpy, scene, lighting: Lighting | None) -> None:  # pragma: no cover - bpy
+def _lights(bpy, scene, lighting: Lighting | None, *, area_lamps: bool = False) -> None:  # pragma: no cover - bpy
+    """The sun lamp and the scene's lamps: points, or (``area_lamps``) ceiling panels, disks
+    :data:`~generator.render.sky.CEILING_LAMP_SIZE` wide shining down with the same power (an area
+    light sends it all into the lower half-space, so the floor under a panel gets about twice a point
+    lamp's light; exposure follows the people)."""
     from mathutils import Vector
 
     if lighting is None or lighting.sun_intensity <= 0:
@@ -335,14 +360,21 @@ def _lights(bpy, scene, lighting: Lighting | None) -> None:  # pragma: no cover 
     obj.rotation_euler = Vector(lighting.sun_direction).to_track_quat("Z", "Y").to_euler()
     scene.collection.objects.link(obj)
     for k, p in enumerate(lighting.point_lights):
-        light = bpy.data.lights.new(f"lamp{k}", "POINT")
-        light.energy, light.color, light.shadow_soft_size = float(p.intensity), tuple(p.color), 0.2
+        if area_lamps:  # an area light shines along its local -Z: unrotated, straight down
+            light = bpy.data.lights.new(f"lamp{k}", "AREA")
+            light.shape, light.size = "DISK", CEILING_LAMP_SIZE
+        else:
+            light = bpy.data.lights.new(f"lamp{k}", "POINT")
+            light.shadow_soft_size = 0.2
+        light.energy, light.color = float(p.intensity), tuple(p.color)
         obj = bpy.data.objects.new(f"lamp{k}", light)
         obj.location = tuple(p.position)
         scene.collection.objects.link(obj)
 
 
-def _build_scene(job: RenderJob):  # pragma: no cover - exercised through the render tests
+def _build_scene(job: RenderJob, tmp_dir: Path):  # pragma: no cover - exercised through the render tests
+    """The scene, its objects (one per mesh), the physical sky's strength (``None``: not drawn) and the
+    seconds its probe renders took."""
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)  # no state from an earlier job
@@ -353,22 +385,36 @@ def _build_scene(job: RenderJob):  # pragma: no cover - exercised through the re
     scene.render.use_crop_to_border = False
     scene.view_settings.view_transform = "Standard"
     scene.world = _sky_world(bpy, job.lighting, job.world_color)
-    _lights(bpy, scene, job.lighting)
+    physical = job.quality == "final" and job.final_lighting == "physical" and job.lighting is not None
+    t0 = time.perf_counter()
+    sky_strength = physical_sky(bpy, scene.world, job.lighting, tmp_dir) if physical else None
+    sky_seconds = time.perf_counter() - t0
+    _lights(bpy, scene, job.lighting, area_lamps=physical)
     images = {name: _new_image(bpy, name, np.asarray(img)) for name, img in job.textures.items()
               if any(m.texture == name for m in job.meshes)}
     objects = []
-    for m in job.meshes:
+    for k, m in enumerate(job.meshes):
         obj = bpy.data.objects.new(m.name, _new_mesh(bpy, m))
         obj.data.materials.append(_new_material(bpy, m, images))
         scene.collection.objects.link(obj)
         objects.append(obj)
+        if job.motion_blur > 0 and m.animated:  # Cycles must see the vertices between frames
+            cache = Path(tmp_dir) / f".mesh{k}.{os.getpid()}.pc2"
+            write_pc2(cache, m.vertices)
+            mod = obj.modifiers.new("motion", "MESH_CACHE")
+            mod.cache_format, mod.filepath = "PC2", str(cache)
+            mod.time_mode, mod.play_mode, mod.interpolation = "FRAME", "SCENE", "LINEAR"
+            mod.frame_start, mod.frame_scale = 0.0, 1.0
+            mod.forward_axis, mod.up_axis = "POS_Y", "POS_Z"  # Blender's own axes: no conversion
+            obj["pc2"] = str(cache)
     cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
     cam.data.clip_start, cam.data.clip_end = CLIP_START, CLIP_END
     scene.collection.objects.link(cam)
     scene.camera = cam
-    apply_camera(cam, blender_camera_params(job.K, job.R_cw, job.t_cw, job.width, job.height))
+    apply_camera(cam, blender_camera_params(job.K, job.R_cw, job.t_cw, job.width, job.height),
+                 interpolation="LINEAR" if job.motion_blur > 0 else "CONSTANT")
     scene.view_layers[0].use_pass_z = True
-    return scene, objects
+    return scene, objects, sky_strength, sky_seconds
 
 
 def _set_rgb_mode(scene, objects, job: RenderJob, exposure: float = 0.0) -> None:  # pragma: no cover
@@ -385,6 +431,10 @@ def _set_rgb_mode(scene, objects, job: RenderJob, exposure: float = 0.0) -> None
     if job.quality == "final":
         scene.render.engine = "CYCLES"
         scene.view_settings.view_transform = "AgX"  # sun irradiance of a few W/m² overexposes Standard
+        scene.render.use_motion_blur = job.motion_blur > 0
+        if job.motion_blur > 0:
+            scene.render.motion_blur_shutter = float(job.motion_blur)
+            scene.render.motion_blur_position = "CENTER"  # the frame's ground truth is mid-exposure
         return
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.view_settings.view_transform = "Standard"
@@ -406,6 +456,7 @@ def _set_rgb_mode(scene, objects, job: RenderJob, exposure: float = 0.0) -> None
 
 def _set_id_mode(scene, objects, job: RenderJob) -> None:  # pragma: no cover
     scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.use_motion_blur = False  # ids and depth are of the frame itself
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.exposure = 0.0  # the ids are colours: exposure would scale them
     shading = scene.display.shading
@@ -448,7 +499,7 @@ def _pose(scene, objects, job: RenderJob, i: int) -> None:  # pragma: no cover -
     """Frame ``i``: the camera's keyframes and the animated meshes' vertices."""
     scene.frame_set(i)
     for obj, m in zip(objects, job.meshes):
-        if m.animated:
+        if m.animated and "pc2" not in obj:  # a point cache poses itself at the scene's frame
             obj.data.vertices.foreach_set("co", np.asarray(m.vertices[i], dtype=np.float32).ravel())
             obj.data.update()
 
@@ -512,20 +563,21 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
     out_dir = Path(out_dir)
     for sub in (RGB_DIR, DEPTH_DIR, MASK_DIR) if rgb else (DEPTH_DIR, MASK_DIR):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
-    scene, objects = _build_scene(job)
+    scene, objects, sky_strength, t_rgb = _build_scene(job, out_dir)  # the sky's probe renders are RGB work
     device, denoise = _setup_cycles(scene, job) if job.quality == "final" else ("CPU", False)
     T, P = job.n_frames, job.n_persons
     K, R_cw, t_cw = (np.asarray(a, dtype=np.float64) for a in (job.K, job.R_cw, job.t_cw))
     persons = {m.instance_id: k for k, m in enumerate(job.meshes) if m.instance_id > 0}
     counts = np.zeros((T, P), dtype=np.int64)
     per_frame = np.zeros(T)
-    t_rgb = t_id = t_solo = 0.0
+    t_id = t_solo = 0.0
     n_solo = 0
     tmp = out_dir / f".ids.{os.getpid()}.exr"
     rgb_tmp = out_dir / (RGB_DIR if rgb else ".") / f".rgb.{os.getpid()}.png"
     exposure, metered = 0.0, None
     if rgb and job.auto_exposure:
-        exposure, metered, t_rgb = _meter_exposure(bpy, scene, objects, job, tmp, rgb_tmp)  # metering is RGB work
+        exposure, metered, t_meter = _meter_exposure(bpy, scene, objects, job, tmp, rgb_tmp)
+        t_rgb += t_meter  # metering is RGB work
     for i in range(T):
         t_frame = time.perf_counter()
         _pose(scene, objects, job, i)
@@ -534,6 +586,8 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
             scene.render.filepath = str(rgb_tmp)
             t_rgb += _timed_render(bpy)
             os.replace(rgb_tmp, frame_path(out_dir, RGB_DIR, i))
+            if job.motion_blur > 0:  # Cycles left the scene at a time inside the shutter: back to the frame
+                _pose(scene, objects, job, i)
         _set_id_mode(scene, objects, job)
         scene.render.filepath = str(tmp)
         t_id += _timed_render(bpy)
@@ -574,8 +628,12 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
         if on_frame is not None:
             on_frame(i)
     tmp.unlink(missing_ok=True)
+    for obj in objects:
+        if "pc2" in obj:
+            Path(obj["pc2"]).unlink(missing_ok=True)
     return RenderResult(counts, t_rgb + t_id + t_solo, time.perf_counter() - t_start, per_frame,
-                        t_rgb, t_id, t_solo, n_solo, device, denoise, exposure, metered)
+                        t_rgb, t_id, t_solo, n_solo, device, denoise, exposure, metered,
+                        job.final_lighting if job.quality == "final" else None, sky_strength)
 
 
 # ------------------------------------------------------------------------------------ job files
@@ -601,6 +659,7 @@ def save_job(job: RenderJob, path: str | Path) -> None:
                "world_color": [float(c) for c in job.world_color], "quality": job.quality,
                "samples": int(job.samples), "denoise": bool(job.denoise), "device": job.device,
                "preview_aa": job.preview_aa, "auto_exposure": bool(job.auto_exposure),
+               "final_lighting": job.final_lighting, "motion_blur": float(job.motion_blur),
                "lighting": None if job.lighting is None else job.lighting.to_dict()}
     from hcm.io.atomic import write_npz
 
@@ -627,7 +686,8 @@ def load_job(path: str | Path) -> RenderJob:
                      {name: d[f"texture{t}"] for t, name in enumerate(o["textures"])},
                      None if o["lighting"] is None else Lighting.from_dict(o["lighting"]),
                      o["quality"], o["samples"], o["denoise"], o["device"], o.get("preview_aa", PREVIEW_AA),
-                     o.get("auto_exposure", True))
+                     o.get("auto_exposure", True), o.get("final_lighting", "physical"),
+                     o.get("motion_blur", 0.0))
 
 
 def main(argv: list[str] | None = None) -> None:  # pragma: no cover - bpy

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from generator.render.motion_blur import unwrap_angle
 from hcm.conventions import BLENDER_TO_OPENCV_CAMERA, principal_point_unshifted
 from hcm.errors import HCMInputError
 from hcm.geometry import invert_pose
@@ -82,8 +83,12 @@ def intrinsics_from_blender(cam: BlenderCamera, width: int, height: int) -> np.n
     return K
 
 
-def apply_camera(camera_object, cam: BlenderCamera, *, first_frame: int = 0) -> None:  # pragma: no cover - bpy
-    """Keyframe ``cam`` onto a ``bpy`` camera object, frame ``first_frame + i`` for entry ``i``."""
+def apply_camera(camera_object, cam: BlenderCamera, *, first_frame: int = 0,
+                 interpolation: str = "CONSTANT") -> None:  # pragma: no cover - bpy
+    """Keyframe ``cam`` onto a ``bpy`` camera object, frame ``first_frame + i`` for entry ``i``.
+    ``interpolation`` ``CONSTANT`` holds each frame's values until the next; ``LINEAR`` (motion blur)
+    moves between them, each frame's Euler angles unwrapped towards the frame before's so that no turn
+    between two frames goes the long way round."""
     from mathutils import Matrix
 
     data = camera_object.data
@@ -96,17 +101,20 @@ def apply_camera(camera_object, cam: BlenderCamera, *, first_frame: int = 0) -> 
         data.shift_x = float(cam.shift_x[i])
         data.shift_y = float(cam.shift_y[i])
         camera_object.matrix_world = Matrix(cam.matrix_world[i].tolist())
+        if interpolation == "LINEAR" and i > 0:
+            camera_object.rotation_euler = [unwrap_angle(a, p) for a, p in zip(camera_object.rotation_euler, previous)]
+        previous = tuple(camera_object.rotation_euler)
         for path in ("lens", "shift_x", "shift_y"):
             data.keyframe_insert(path, frame=frame)
         camera_object.keyframe_insert("location", frame=frame)
         camera_object.keyframe_insert("rotation_euler", frame=frame)
-    # Keyframes hold exact values per frame: no interpolation between them matters, but make
-    # every curve constant so that sub-frame evaluation (motion blur) cannot drift.
+    # Keyframes hold exact values per frame; without motion blur nothing between them is rendered, and
+    # constant curves make sure no sub-frame evaluation can drift.
     for anim in (camera_object.animation_data, data.animation_data):
         if anim and anim.action:
             for fc in _fcurves(anim.action):
                 for kp in fc.keyframe_points:
-                    kp.interpolation = "CONSTANT"
+                    kp.interpolation = interpolation
 
 
 def _fcurves(action):  # pragma: no cover - bpy
