@@ -7,8 +7,8 @@ quality and scene family (docs/rendering.md, "A real-detector probe").
 Every ``--stride``-th frame of every sequence with RGB frames (of every DATASET, pooled) goes through ``cv2.HOGDescriptor``'s
 default people detector (Dalal and Triggs' INRIA model, which ships inside ``opencv-python-headless``;
 nothing is downloaded). A person counts where the detector can see them: the whole-body box
-(``bbox_full``) at least ``--min-height`` px tall (the detector's 128-px window) and at least
-``--min-visible`` of the body visible. Detections are matched one to one (scipy's
+(``bbox_full``) at least ``--min-height`` px tall (the detector's 128-px window) and clear of the image's
+edges (the whole person in the picture), and at least ``--min-visible`` of the body visible. Detections are matched one to one (scipy's
 ``linear_sum_assignment`` on box IoU) to those people's visible boxes (``bbox``) at IoU ≥ 0.5;
 a detection left over that overlaps another visible person (too small or too hidden to count) at IoU
 ≥ 0.5 is neither right nor wrong, and any other is a false positive. HOG's boxes are its 64×128
@@ -82,6 +82,14 @@ def match_people(detections: np.ndarray, people: np.ndarray, ignored: np.ndarray
     return found, len(rest)
 
 
+def in_picture(box_full: np.ndarray, width: int, height: int) -> bool:
+    """Whether a whole-body box (clipped to the image, ``-0.5 … W - 0.5``) stays clear of the image's
+    edges: the whole person is in the picture. ``visible_fraction`` cannot say it, since the solo render
+    that is its denominator counts only the pixels inside the image."""
+    x0, y0, x1, y1 = (float(v) for v in box_full)
+    return x0 > 0.5 and y0 > 0.5 and x1 < width - 1.5 and y1 < height - 1.5
+
+
 #: Motion families (procedural clip names, generator/motions) in the recall-by-motion table.
 MOTION_KINDS = {"walk": ("walk_straight", "walk_curved", "walk_backwards", "wave_while_walking", "stop_and_go",
                          "side_step"),
@@ -119,6 +127,7 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
             skipped.append(name)
             continue
         key = (str(seq.meta.get("quality", "?")), str(seq.meta.get("scene_family", "?")))
+        W, H = int(seq.meta["width"]), int(seq.meta["height"])
         for t in range(0, seq.n_frames, stride):
             rgb = np.asarray(Image.open(frame_path(ds.root / name, RGB_DIR, t)).convert("RGB"))
             if lumas is not None:
@@ -134,7 +143,7 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
                 if box[2] <= box[0] or box[3] <= box[1]:
                     continue  # nothing of the person is visible
                 tall = full[3] - full[1] >= min_height
-                if tall and p.visible_fraction[k] >= min_visible:
+                if tall and p.visible_fraction[k] >= min_visible and in_picture(full, W, H):
                     counted.append(box)
                     band = "< 192 px" if full[3] - full[1] < 192 else ">= 192 px"
                     kinds.append((motion_kind(seq.meta["people"][i].get("motion_id", "")), band))

@@ -361,18 +361,37 @@ def _usd_body_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> f
         if not keep.any():
             continue
         r, ts = rows[keep], frames[keep]
-        verts = body.forward(p.phenotype, p.global_orient[r], p.body_pose[r], p.transl[r]).vertices
+        out = body.forward(p.phenotype, p.global_orient[r], p.body_pose[r], p.transl[r])
         prim_path = f"{KIND_SCOPES['person']}/person_{p.index}"
-        for v, t in zip(verts, ts):
-            try:
-                usd = posed_points(stage, prim_path, float(t))
-            except HCMInputError as exc:
-                raise FormatError(path, prim_path, "a posable person (a UsdSkel body or a point cache)",
-                                  str(exc)) from None
-            if usd.shape != v.shape:
-                raise FormatError(path, prim_path, f"{len(v)} vertices", f"{len(usd)}")
-            err = max(err, float(np.max(np.abs(usd - v))))
+        meshes = [("Mesh", out.vertices, "a posable person (a UsdSkel body or a point cache)")]
+        style = _hair_style(seq, p.index)
+        if style != "none":  # --hair: the hair mesh, posed as the generator poses it (generator/hair.py)
+            from generator.hair import HAIR_STYLES, posed_hair
+
+            if style not in HAIR_STYLES:
+                raise FormatError(path.parent / "meta.json", f"people[{p.index}].look.hair_style",
+                                  f"one of {', '.join(HAIR_STYLES)}", repr(style))
+
+            hair = posed_hair(style, body, p.phenotype, out.bone_poses)
+            meshes.append(("Hair", hair.vertices, f"the person's {style} hair bound to its skeleton"))
+        for mesh, verts, expected in meshes:
+            for v, t in zip(verts, ts):
+                try:
+                    usd = posed_points(stage, prim_path, float(t), mesh=mesh)
+                except HCMInputError as exc:
+                    raise FormatError(path, f"{prim_path}/{mesh}", expected, str(exc)) from None
+                if usd.shape != v.shape:
+                    raise FormatError(path, f"{prim_path}/{mesh}", f"{len(v)} vertices", f"{len(usd)}")
+                err = max(err, float(np.max(np.abs(usd - v))))
     return err
+
+
+def _hair_style(seq: SequenceGT, index: int) -> str:
+    """Person ``index``'s hair style as meta.json records it (``none`` where there is none)."""
+    people = seq.meta.get("people")
+    look = people[index].get("look") if isinstance(people, list) and index < len(people) and isinstance(
+        people[index], dict) else None
+    return look.get("hair_style", "none") if isinstance(look, dict) else "none"
 
 
 def _spec_scene(seq_dir: Path):

@@ -413,6 +413,22 @@ def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
         for t in (0, 7):
             usd = posed_points(stage, f"/World/People/person_{i}", float(p.frames[t]), mesh="Hair")
             assert np.abs(usd - hair.vertices[t]).max() < 1e-4
+    # hcm-check poses the hair too: a USD hair 1 mm off fails usd_body_error_m by 1 mm.
+    import shutil
+
+    from pxr import Gf, UsdGeom
+
+    from generator.check import check_sequence
+
+    styled_one = next(i for i, q in enumerate(meta["people"]) if q["look"].get("hair_style", "none") != "none")
+    moved = tmp_path / "moved" / "seq_00000"
+    shutil.copytree(out / "seq_00000", moved)
+    stage = Usd.Stage.Open(str(moved / "scene.usdc"))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath(f"/World/People/person_{styled_one}/Hair")).GetPointsAttr()
+    points.Set([Gf.Vec3f(v[0] + 1e-3, v[1], v[2]) for v in points.Get()])
+    stage.Save()
+    figure = check_sequence(moved).figures["usd_body_error_m"]
+    assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
 
 
 def test_rerun_with_other_settings_is_refused(dataset):

@@ -66,3 +66,9 @@ def test_people_found_and_motion_kinds(realism):
     assert realism.motion_kind("builtin/jog/ab12") == "run"
     assert realism.motion_kind("builtin/turn_in_place/ab12") == "in place"
     assert realism.motion_kind("cmu/02_01") == "other"
+
+
+def test_a_person_cut_by_the_image_edge_does_not_count(realism):
+    assert realism.in_picture(np.array([10, 5, 100, 300]), 640, 360)
+    assert not realism.in_picture(np.array([10, 5, 100, 359.5]), 640, 360)  # feet below the picture
+    assert not realism.in_picture(np.array([-0.5, 5, 100, 300]), 640, 360)
