@@ -6,7 +6,8 @@ intensity, docs/scenes.md); ``preview`` and the ``simple`` final lighting draw t
 gradient. The ``physical`` final lighting draws Blender's physical sky model for the sun's elevation
 (its colour and its brightness around the sun and along the horizon), with the model's own sun disc off
 because the sun lamp carries the direct light (a lamp is sampled directly; a 0.5° disc in the world is
-noise at 16 samples). The model's absolute brightness would change the scene's balance of sun and sky,
+noise at 16 samples), and below the horizon it shows the sky at the horizon (the model's dark ground would
+read as sea past a scene's edge). The model's absolute brightness would change the scene's balance of sun and sky,
 and with it the shadows' depth; so its strength is chosen to give the same *horizontal irradiance*
 (luminance) as the gradient sky, both measured the same way, from small equirectangular renders of each
 world (:func:`horizontal_irradiance`).
@@ -30,6 +31,8 @@ from generator.render.exposure import REC709
 PROBE_SIZE = (64, 32)
 PROBE_SAMPLES = 4
 FINAL_LIGHTINGS = ("physical", "simple")
+#: Directions below this height (of a unit vector) see the sky at it: the horizon's haze, not the model's ground.
+HORIZON_Z = 0.01
 #: A ceiling lamp of the ``physical`` lighting: a disk area light this wide (m), shining down.
 CEILING_LAMP_SIZE = 0.6
 
@@ -99,6 +102,23 @@ def physical_sky(bpy, world, lighting, tmp_dir: Path) -> float:  # pragma: no co
     sky.sky_type = "MULTIPLE_SCATTERING"
     sky.sun_disc = False  # the sun lamp is the direct light
     sky.sun_elevation, sky.sun_rotation = sky_sun_angles(lighting.sun_direction)
+    # Below the horizon the model draws a dark ground that reads as sea past a scene's edge: look up the
+    # horizon there instead (the view direction's height clamped at HORIZON_Z), as the gradient sky does.
+    coord = nt.nodes.new("ShaderNodeTexCoord")
+    xyz = nt.nodes.new("ShaderNodeSeparateXYZ")
+    lift = nt.nodes.new("ShaderNodeMath")
+    lift.operation = "MAXIMUM"
+    lift.inputs[1].default_value = HORIZON_Z
+    back = nt.nodes.new("ShaderNodeCombineXYZ")
+    unit = nt.nodes.new("ShaderNodeVectorMath")
+    unit.operation = "NORMALIZE"
+    nt.links.new(coord.outputs["Generated"], xyz.inputs["Vector"])
+    nt.links.new(xyz.outputs["X"], back.inputs["X"])
+    nt.links.new(xyz.outputs["Y"], back.inputs["Y"])
+    nt.links.new(xyz.outputs["Z"], lift.inputs[0])
+    nt.links.new(lift.outputs["Value"], back.inputs["Z"])
+    nt.links.new(back.outputs["Vector"], unit.inputs[0])
+    nt.links.new(unit.outputs["Vector"], sky.inputs["Vector"])
     nt.links.new(sky.outputs["Color"], bg.inputs["Color"])
     bg.inputs["Strength"].default_value = 1.0
     unit = _probe_irradiance(bpy, world, probe)
