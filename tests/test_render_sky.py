@@ -78,6 +78,11 @@ SKY = textwrap.dedent("""
     elevation = (0.5 - (row + 0.5) / 72) * math.pi
     azimuth = math.pi / 2 + (72 - (col + 0.5)) / 144 * 2 * math.pi  # +Y in the middle, +X to its right
     print("SUN", math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation))
+    # The sky as rendered (its disc off): below the horizon, the horizon's haze in every row to the nadir.
+    sky.sun_disc = False
+    bpy.ops.render.render(write_still=True, scene="pano")
+    red = next(iter(read_exr_channels(out / "sun.exr").values()))[..., 0]
+    print("BELOW", float(np.median(red[37:], axis=1).min()), "HORIZON", float(np.median(red[35])))
 """)
 
 
@@ -88,6 +93,9 @@ def test_physical_sky_matches_the_gradient_and_puts_its_sun_at_the_scenes(tmp_pa
     words = run.stdout.split("GRADIENT")[-1].split()
     gradient, physical, strength = float(words[0]), float(words[2]), float(words[4])
     assert physical == pytest.approx(gradient, rel=0.02) and strength > 0
-    sun = np.array([float(v) for v in run.stdout.split("SUN")[-1].split()])
+    sun = np.array([float(v) for v in run.stdout.split("SUN")[-1].split()[:3]])
     want = np.array([-0.3, -0.6, 0.74]) / np.linalg.norm([-0.3, -0.6, 0.74])
     assert np.degrees(np.arccos(np.clip(sun @ want, -1, 1))) < 5.0  # a pixel is 2.5 degrees
+    # Below the horizon: the horizon's sky (haze), not the model's dark ground.
+    below, horizon = (float(run.stdout.split(k)[-1].split()[0]) for k in ("BELOW", "HORIZON"))
+    assert below == pytest.approx(horizon, rel=0.1)

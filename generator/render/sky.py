@@ -6,7 +6,7 @@ intensity, docs/scenes.md); ``preview`` and the ``simple`` final lighting draw t
 gradient. The ``physical`` final lighting draws Blender's physical sky model for the sun's elevation
 (its colour and its brightness around the sun and along the horizon), with the model's own sun disc off
 because the sun lamp carries the direct light (a lamp is sampled directly; a 0.5° disc in the world is
-noise at 16 samples), and below the horizon it shows the sky at the horizon (the model's dark ground would
+noise at 16 samples), and below the horizon it shows the sky at the horizon in the same azimuth (the model's dark ground would
 read as sea past a scene's edge). The model's absolute brightness would change the scene's balance of sun and sky,
 and with it the shadows' depth; so its strength is chosen to give the same *horizontal irradiance*
 (luminance) as the gradient sky, both measured the same way, from small equirectangular renders of each
@@ -103,22 +103,30 @@ def physical_sky(bpy, world, lighting, tmp_dir: Path) -> float:  # pragma: no co
     sky.sun_disc = False  # the sun lamp is the direct light
     sky.sun_elevation, sky.sun_rotation = sky_sun_angles(lighting.sun_direction)
     # Below the horizon the model draws a dark ground that reads as sea past a scene's edge: look up the
-    # horizon there instead (the view direction's height clamped at HORIZON_Z), as the gradient sky does.
+    # horizon in the same azimuth there instead (as the gradient sky does), normalize((x, y, 0)) + HORIZON_Z up.
     coord = nt.nodes.new("ShaderNodeTexCoord")
     xyz = nt.nodes.new("ShaderNodeSeparateXYZ")
-    lift = nt.nodes.new("ShaderNodeMath")
-    lift.operation = "MAXIMUM"
-    lift.inputs[1].default_value = HORIZON_Z
-    back = nt.nodes.new("ShaderNodeCombineXYZ")
-    unit = nt.nodes.new("ShaderNodeVectorMath")
-    unit.operation = "NORMALIZE"
+    flat = nt.nodes.new("ShaderNodeCombineXYZ")
+    flat_unit = nt.nodes.new("ShaderNodeVectorMath")
+    flat_unit.operation = "NORMALIZE"
+    horizon = nt.nodes.new("ShaderNodeVectorMath")
+    horizon.operation = "ADD"
+    horizon.inputs[1].default_value = (0.0, 0.0, HORIZON_Z)
+    above = nt.nodes.new("ShaderNodeMath")
+    above.operation = "GREATER_THAN"
+    above.inputs[1].default_value = HORIZON_Z
+    pick = nt.nodes.new("ShaderNodeMix")
+    pick.data_type = "VECTOR"
     nt.links.new(coord.outputs["Generated"], xyz.inputs["Vector"])
-    nt.links.new(xyz.outputs["X"], back.inputs["X"])
-    nt.links.new(xyz.outputs["Y"], back.inputs["Y"])
-    nt.links.new(xyz.outputs["Z"], lift.inputs[0])
-    nt.links.new(lift.outputs["Value"], back.inputs["Z"])
-    nt.links.new(back.outputs["Vector"], unit.inputs[0])
-    nt.links.new(unit.outputs["Vector"], sky.inputs["Vector"])
+    nt.links.new(xyz.outputs["X"], flat.inputs["X"])
+    nt.links.new(xyz.outputs["Y"], flat.inputs["Y"])
+    nt.links.new(flat.outputs["Vector"], flat_unit.inputs[0])
+    nt.links.new(flat_unit.outputs["Vector"], horizon.inputs[0])
+    nt.links.new(xyz.outputs["Z"], above.inputs[0])
+    nt.links.new(above.outputs["Value"], pick.inputs["Factor"])
+    nt.links.new(horizon.outputs["Vector"], pick.inputs["A"])
+    nt.links.new(coord.outputs["Generated"], pick.inputs["B"])
+    nt.links.new(pick.outputs["Result"], sky.inputs["Vector"])
     nt.links.new(sky.outputs["Color"], bg.inputs["Color"])
     bg.inputs["Strength"].default_value = 1.0
     unit = _probe_irradiance(bpy, world, probe)
