@@ -167,7 +167,7 @@ def probe(dataset: Path, *, stride: int, min_height: float, min_visible: float,
 
 
 def contact_sheet(datasets: list[Path], path: Path) -> int:
-    """A picture: for each sequence (scene family and name) found in both ``preview`` and ``final``
+    """A picture: for the first sequence of each scene family found in both ``preview`` and ``final``
     among ``datasets``, its first frame in each quality side by side; returns how many rows."""
     import matplotlib
 
@@ -186,7 +186,11 @@ def contact_sheet(datasets: list[Path], path: Path) -> int:
             if frame_path(ds.root / name, RGB_DIR, 0).is_file():
                 frames[(str(meta.get("scene_family")), name)][str(meta.get("quality"))] = frame_path(ds.root / name,
                                                                                                      RGB_DIR, 0)
-    rows = [(key, q) for key, q in sorted(frames.items()) if {"preview", "final"} <= set(q)]
+    rows, families = [], set()
+    for key, q in sorted(frames.items()):  # the first sequence of each scene family found in both
+        if {"preview", "final"} <= set(q) and key[0] not in families:
+            rows.append((key, q))
+            families.add(key[0])
     if not rows:
         return 0
     fig, axes = plt.subplots(len(rows), 2, figsize=(8, 2.3 * len(rows)), squeeze=False)
@@ -197,7 +201,7 @@ def contact_sheet(datasets: list[Path], path: Path) -> int:
             a.axis("off")
     fig.tight_layout()
     with atomic_open(path) as f:
-        fig.savefig(f, dpi=90, format="png")
+        fig.savefig(f, dpi=72, format="png")
     plt.close(fig)
     return len(rows)
 
@@ -230,7 +234,7 @@ def main() -> None:
     ap.add_argument("--colmap", type=Path, default=None, metavar="OBS",
                     help="hcm-perceive --slam colmap observations of DATASET: registered share per camera")
     ap.add_argument("--sheet", type=Path, default=None, metavar="PNG",
-                    help="a contact sheet: the first frame of each sequence found in both qualities, side by side")
+                    help="a contact sheet: per scene family, the first frame of a sequence found in both qualities")
     args = ap.parse_args()
     if args.stride < 1 or not args.min_height > 0 or not 0 <= args.min_visible <= 1:
         ap.error("--stride >= 1, --min-height > 0 and --min-visible in [0, 1] are expected")
@@ -275,7 +279,7 @@ def main() -> None:
             print(f"| {quality} | {kind} | {band} | {n} | {_share(found, n)} |")
     if args.sheet is not None:
         pairs = contact_sheet(args.dataset, args.sheet)
-        print(f"\ncontact sheet of {pairs} sequence(s) in both qualities: {args.sheet}")
+        print(f"\ncontact sheet of {pairs} sequence(s) in both qualities (one a scene family): {args.sheet}")
     if shares:
         print("\n| camera | frames | registered by COLMAP |\n|---|---|---|")
         for heuristic, (reg, n) in sorted(shares.items()):

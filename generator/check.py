@@ -375,13 +375,14 @@ def _usd_body_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> f
             hair = posed_hair(style, body, p.phenotype, out.bone_poses)
             meshes.append(("Hair", hair.vertices, f"the person's {style} hair bound to its skeleton"))
         for mesh, verts, expected in meshes:
+            where = prim_path if mesh == "Mesh" else f"{prim_path}/{mesh}"
             for v, t in zip(verts, ts):
                 try:
                     usd = posed_points(stage, prim_path, float(t), mesh=mesh)
                 except HCMInputError as exc:
-                    raise FormatError(path, f"{prim_path}/{mesh}", expected, str(exc)) from None
+                    raise FormatError(path, where, expected, str(exc)) from None
                 if usd.shape != v.shape:
-                    raise FormatError(path, f"{prim_path}/{mesh}", f"{len(v)} vertices", f"{len(usd)}")
+                    raise FormatError(path, where, f"{len(v)} vertices", f"{len(usd)}")
                 err = max(err, float(np.max(np.abs(usd - v))))
     return err
 
