@@ -120,11 +120,11 @@ class BodyTrack:
     #: the hair mesh over the sequence (``--hair``, generator/hair.py), part of the person's mask and box
     hair: PosedHair | None = None
 
-    def outline_vertices(self, t: slice = slice(None)) -> np.ndarray:
+    def outline_vertices(self) -> np.ndarray:
         """``(T, V [+ V_hair], 3)``: the body's vertices and its hair's, all that the person's mask covers."""
         if self.hair is None:
-            return self.vertices[t]
-        return np.concatenate([self.vertices[t], self.hair.vertices[t]], axis=1)
+            return self.vertices
+        return np.concatenate([self.vertices, self.hair.vertices], axis=1)
 
 
 class FrameLabeler:

@@ -57,16 +57,13 @@ class HairMesh:
 
 @dataclass(frozen=True)
 class PosedHair:
-    """A person's hair over a sequence: its ``style``, ``faces (F, 3)``, ``uv (F, 3, 2)``, ``vertices
-    (T, V, 3)`` float32 in the world, and what poses them: ``rest_vertices (V, 3)`` in the rig's bind pose
-    and the index of the ``bone`` that carries them (what ``scene.usdc`` binds the hair to)."""
+    """A person's hair over a sequence: its ``style``, its ``mesh`` (:class:`HairMesh`: faces, UVs, the
+    rest vertices and the bone ``scene.usdc`` binds them to) and its ``vertices (T, V, 3)`` float32 in the
+    world."""
 
     style: str
-    faces: np.ndarray
-    uv: np.ndarray
+    mesh: HairMesh
     vertices: np.ndarray
-    rest_vertices: np.ndarray
-    bone: int
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -199,8 +196,7 @@ def posed_hair(style: str, model, phenotype, bone_poses: np.ndarray | None) -> P
     if rig is None:
         return None
     mesh = build_hair(style, rig, hair_zone_faces(model), body_uv(model))
-    return PosedHair(style, mesh.faces, mesh.uv, pose_hair(mesh, rig, bone_poses).astype(np.float32),
-                     mesh.rest_vertices, mesh.bone)
+    return PosedHair(style, mesh, pose_hair(mesh, rig, bone_poses).astype(np.float32))
 
 
 def hair_style_for(seed: int) -> str:

@@ -106,8 +106,8 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
         textures[key] = paint_body_texture(p.spec.look, model, size=BODY_TEXTURE_SIZE)
         faces, vertices, corners = model.faces, b.vertices, uv
         if b.hair is not None:  # one mesh a person: the hair is theirs in every pass, its UVs on their texture
-            faces = np.vstack([faces, b.hair.faces + b.vertices.shape[1]])
-            vertices, corners = b.outline_vertices(), np.concatenate([uv, b.hair.uv])
+            faces = np.vstack([faces, b.hair.mesh.faces + b.vertices.shape[1]])
+            vertices, corners = b.outline_vertices(), np.concatenate([uv, b.hair.mesh.uv])
         meshes.append(RenderMesh(key, faces, vertices, color=tuple(p.spec.look.skin),
                                  instance_id=i + 1, uv=corners, texture=key))
     cam = content.camera

@@ -100,7 +100,8 @@ def test_motion_blur_blurs_the_rgb_and_nothing_else(tmp_path):
         np.testing.assert_array_equal(m1, m0)
         np.testing.assert_array_equal(d1, d0)
         sharp, blurred = (np.abs(np.diff(rgb, axis=1)).mean() for rgb in (rgb0, rgb1))
-        assert blurred < 0.92 * sharp  # measured 0.86-0.87 of the sharp frames' horizontal detail
+        print(f"motion blur keeps {blurred / sharp:.3f} of the horizontal detail")
+        assert blurred < 0.92 * sharp  # printed 0.845 and 0.856 of the sharp frames' horizontal detail
 
 
 DETECT = textwrap.dedent("""

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from generator.render.blender import RenderJob
-from generator.render.motion_blur import read_pc2, unwrap_angle, write_pc2
+from generator.render.motion_blur import unwrap_angle, write_pc2
 from hcm.errors import HCMInputError
 
 
@@ -22,7 +22,7 @@ def test_pc2_header_and_round_trip(tmp_path):
     assert np.frombuffer(raw[12:20], "<i4").tolist() == [1, 7]
     assert np.frombuffer(raw[20:28], "<f4").tolist() == [0.0, 1.0]
     assert np.frombuffer(raw[28:32], "<i4").tolist() == [5]
-    np.testing.assert_array_equal(read_pc2(tmp_path / "a.pc2"), v)
+    np.testing.assert_array_equal(np.frombuffer(raw[32:], "<f4").reshape(v.shape), v)
     with pytest.raises(ValueError):
         write_pc2(tmp_path / "b.pc2", v[0])
 

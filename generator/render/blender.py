@@ -586,8 +586,6 @@ def render(job: RenderJob, out_dir: str | Path, *, on_frame=None, on_labels=None
             scene.render.filepath = str(rgb_tmp)
             t_rgb += _timed_render(bpy)
             os.replace(rgb_tmp, frame_path(out_dir, RGB_DIR, i))
-            if job.motion_blur > 0:  # Cycles left the scene at a time inside the shutter: back to the frame
-                _pose(scene, objects, job, i)
         _set_id_mode(scene, objects, job)
         scene.render.filepath = str(tmp)
         t_id += _timed_render(bpy)

@@ -40,16 +40,6 @@ def write_pc2(path: str | Path, vertices: np.ndarray, *, start_frame: float = 0.
         f.write(np.ascontiguousarray(v, dtype="<f4").tobytes())
 
 
-def read_pc2(path: str | Path) -> np.ndarray:
-    """The ``(T, V, 3)`` float32 vertices of a PC2 file written by :func:`write_pc2`."""
-    raw = Path(path).read_bytes()
-    if raw[:12] != _PC2_MAGIC or len(raw) < 32:
-        raise ValueError(f"{path}: not a PC2 point cache")
-    n_points = int(np.frombuffer(raw[16:20], "<i4")[0])
-    n_samples = int(np.frombuffer(raw[28:32], "<i4")[0])
-    return np.frombuffer(raw[32:], "<f4").reshape(n_samples, n_points, 3)
-
-
 def unwrap_angle(angle: float, previous: float) -> float:
     """``angle`` (radians) plus the multiple of 2π that brings it within π of ``previous``; ``angle``
     itself, bit for bit, when it already is."""
@@ -57,4 +47,4 @@ def unwrap_angle(angle: float, previous: float) -> float:
     return angle + turns * 2 * math.pi if turns else angle
 
 
-__all__ = ["MAX_SHUTTER", "read_pc2", "unwrap_angle", "write_pc2"]
+__all__ = ["MAX_SHUTTER", "unwrap_angle", "write_pc2"]
