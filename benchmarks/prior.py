@@ -50,11 +50,17 @@ def decoder_step_ms(prior, *, steps: int = 15, n_windows: int = 9) -> float:
 
 
 def concat(windows):
-    from baselines.prior.data import WindowSet
+    from baselines.prior.data import concat_windows
 
-    return WindowSet(**{k: torch.cat([getattr(w, k) for w in windows]) for k in
-                        ("root_orient", "local_rot", "transl", "contacts", "joints")},
-                     rest_joints=windows[0].rest_joints, ids=tuple(i for w in windows for i in w.ids))
+    return concat_windows(windows)
+
+
+def first_frames(motion, n: int):
+    """The first ``n`` frames of a 30 fps motion (a short clip, as a person seen for ``n / 30`` s)."""
+    from dataclasses import replace
+
+    return replace(motion, global_orient=motion.global_orient[:n], body_pose=motion.body_pose[:n],
+                   transl=motion.transl[:n], contacts=motion.contacts[:n])
 
 
 def main() -> None:
@@ -91,7 +97,8 @@ def main() -> None:
     test_ws = motion_windows(test_motions, rest_joints=rest, stride=86, split="test")
     cmu_all = folder_motions(CMU_02) if CMU_02.is_dir() else []
     cmu = [m for m in cmu_all if m.n_frames >= 128]  # folder_motions gives 30 fps
-    short = [f"{m.id} ({m.n_frames} frames)" for m in cmu_all if m.n_frames < 128]
+    cmu_short = [m for m in cmu_all if m.n_frames < 128]
+    short = [f"{m.id} ({m.n_frames} frames)" for m in cmu_short]
     cmu_ws = [evaluation_windows(m, rest_joints=rest) for m in cmu]
 
     rt = roundtrip_mpjpe(prior, test_ws)
@@ -110,7 +117,7 @@ def main() -> None:
           f"train config: size {prior.config['size']}, {prior.config['clips']} clips, {prior.config['epochs']} epochs, "
           f"batch {prior.config['batch']}, lr {prior.config['lr']:g}")
     print(f"held-out: {len(test_motions)} procedural test clips of 300 frames -> {len(test_ws)} windows "
-          f"(seed {args.seed}); CMU 02: {len(cmu)} clips" + (f", too short for a window: {', '.join(short)}" if short else "") + "\n")
+          f"(seed {args.seed}); CMU 02: {len(cmu)} clips" + (f" of 128 frames or more and {len(short)} shorter, each one padded window: {', '.join(short)}" if short else "") + "\n")
     print("| measure | value | target |")
     print("|---|---|---|")
     print(f"| round trip, procedural test (mm, mean / median / p90 over {len(test_ws)} windows) | "
@@ -121,6 +128,19 @@ def main() -> None:
     if cmu:
         all_cmu = concat(cmu_ws)
         print(f"| round trip, CMU 02 all windows (mm) | {roundtrip_mpjpe(prior, all_cmu).mean():.1f} | <= 50 |")
+    for m in cmu_short:
+        print(f"| round trip, CMU {m.id} ({m.n_frames} frames: one padded window) (mm) | "
+              f"{roundtrip_mpjpe(prior, evaluation_windows(m, rest_joints=rest)).mean():.1f} | report |")
+    # A person seen for one to three seconds: the first n frames of each clip, one padded window each.
+    for n in (30, 60, 92):
+        proc = concat([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in test_motions])
+        real = [m for m in cmu_all if m.n_frames >= n]
+        line = f"| round trip, clips of {n} frames (mm): procedural test ({len(proc)} clips)"
+        vals = f"{roundtrip_mpjpe(prior, proc).mean():.1f}"
+        if real:
+            line += f" / CMU 02 ({len(real)} clips)"
+            vals += f" / {roundtrip_mpjpe(prior, concat([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in real])).mean():.1f}"
+        print(f"{line} | {vals} | report |")
     print(f"| latent fit, {args.fit_steps} Adam steps, {len(fit_ws)} test windows (mm; from {fit0.mean():.1f}) | "
           f"{fit.mean():.1f} | <= 15 |")
     print(f"| translation: root error after 128 frames / distance walked ({tm['n_walking']} walking windows) | "

@@ -964,8 +964,8 @@ def _bvh_frame_time(value: str) -> Breaker:
     return apply
 
 
-def _short_motion(folder: Path) -> None:
-    npz_edit("motion.npz", lambda a: {k: v[:40] if v.ndim and len(v) > 40 else v for k, v in a.items()})(folder)
+def _one_frame_motion(folder: Path) -> None:
+    npz_edit("motion.npz", lambda a: {k: v[:1] if v.ndim and len(v) > 1 else v for k, v in a.items()})(folder)
 
 
 def train_prior_cases() -> list[Case]:
@@ -984,8 +984,8 @@ def train_prior_cases() -> list[Case]:
         ("a broken checkpoint to resume", "--out prior.pt --clips 8 --epochs 1", "prior.ckpt",
          {"prepare": (write_text("prior.ckpt", "not a checkpoint"),), "keep": ("prior.ckpt",)}),
         ("--evaluate no such file", "--evaluate nowhere.npz", "nowhere.npz"),
-        ("--evaluate a 40-frame motion", "--evaluate motion.npz", "motion.npz",
-         {"needs": ("motion.npz",), "prepare": (_short_motion,)}),
+        ("--evaluate a 1-frame motion", "--evaluate motion.npz", "motion.npz",
+         {"needs": ("motion.npz",), "prepare": (_one_frame_motion,)}),
         ("--evaluate a motion with NaN", "--evaluate motion.npz", "motion.npz",
          {"needs": ("motion.npz",), "prepare": (npz_set("motion.npz", "body_pose", with_nan),)}),
         ("--weights missing", "--evaluate motion.npz --weights nowhere.pt", "nowhere.pt", {"needs": ("motion.npz",)}),

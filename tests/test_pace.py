@@ -441,3 +441,42 @@ def test_hcm_baseline_pace_bad_input_exits_2(tiny_obs, tmp_path, capsys):
     bad.write_text('{"w_nope": 1}')
     assert main(["pace", "--obs", str(tiny_obs / "obs"), "--out", str(tmp_path / "q"), "--config", str(bad)]) == 2
     assert "w_nope" in capsys.readouterr().err
+
+
+def test_a_body_conditioned_prior_walks_each_person_on_their_own_skeleton(tiny_obs):
+    """With weights trained on bodies of every size (issue 13, ``aug_bodies``) the translation network gets
+    each window's own rest joints (its track's initial shape) and the steps are not rescaled by the leg
+    ratio; with the one-skeleton weights the walk follows β through that ratio."""
+    from baselines.pace.method import _prior
+    from baselines.pace.model import PaceModel
+    from baselines.pace.problem import build_problem
+    from hcm.body import get_body_model
+
+    obs = _read(tiny_obs)
+    body = get_body_model("anny", dtype=torch.float32)
+    cfg = PaceConfig()
+    walks = {}
+    for conditioned in (False, True):
+        prior = _prior(None, "cpu")
+        prior.config = {**prior.config, "aug_bodies": 16 if conditioned else 0}
+        seen = []
+        original = prior.translate
+
+        def spy(root, local, *, start=None, rest_joints=None, _orig=original, _seen=seen):
+            _seen.append(rest_joints)
+            return _orig(root, local, start=start, rest_joints=rest_joints)
+
+        prior.translate = spy
+        problem = build_problem(obs, prior, body, cfg)
+        model = PaceModel(problem, prior, body, cfg)
+        xy0 = model.motion()["pelvis"][:, :2].detach().clone()
+        with torch.no_grad():
+            model.vars.beta.add_(0.2).clamp_(0.0, 1.0)
+        xy1 = model.motion()["pelvis"][:, :2].detach()
+        walks[conditioned] = float((xy1 - xy0).abs().max())
+        if conditioned:
+            assert all(r is not None and r.shape == (problem.lay.n_windows, 24, 3) for r in seen)
+            assert problem.report.get("leg_ratio", [1.0]) == [1.0] * problem.n_tracks
+        else:
+            assert all(r is None for r in seen)
+    assert walks[True] < 1e-9 < 1e-4 < walks[False]

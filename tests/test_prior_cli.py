@@ -75,13 +75,21 @@ def test_bad_weights_and_bad_motion_file_exit_2(test_clip, tmp_path, capsys):
     assert rc == 2 and "junk.npz" in err
 
 
-def test_a_clip_shorter_than_the_window_is_named_by_its_file(tmp_path, capsys):
-    """Reliability table: the line named the motion's id (``builtin/walk_straight/…``), not the file given."""
+def test_a_clip_shorter_than_the_window_is_evaluated_on_its_frames(tmp_path, capsys):
+    """A 40-frame clip (issue 13: two seconds of a person is a normal case) is one padded window; a clip of
+    one frame is refused by its file's name (reliability table: not by the motion's id)."""
     (motion,) = builtin_motions(1, seed=7, n_frames=40, split="test")
     save_motion(tmp_path / "short.npz", motion)
-    rc, _, err = _run(["--evaluate", tmp_path / "short.npz"], capsys)
-    assert rc == 2 and err.strip() == (f"hcm-train-prior: {tmp_path / 'short.npz'}: expected a motion of at least 128 "
-                                       "frames at 30 fps (the prior's window), got 40")
+    rc, out, _ = _run(["--evaluate", tmp_path / "short.npz", "--fit-steps", "2"], capsys)
+    row = next(line for line in out.splitlines() if "short.npz" in line).split()
+    assert rc == 0 and row[1] == "40" and 0.0 < float(row[2]) < 100.0
+    one = builtin_motions(1, seed=7, n_frames=2, split="test")[0]
+    one = type(one)(id=one.id, source=one.source, fps=30.0, split=one.split, global_orient=one.global_orient[:1],
+                    body_pose=one.body_pose[:1], transl=one.transl[:1], contacts=one.contacts[:1])
+    save_motion(tmp_path / "one.npz", one)
+    rc, _, err = _run(["--evaluate", tmp_path / "one.npz"], capsys)
+    assert rc == 2 and err.strip() == (f"hcm-train-prior: {tmp_path / 'one.npz'}: expected a motion of at least 2 "
+                                       "frames at 30 fps, got 1")
 
 
 def test_sigterm_ends_the_run_as_ctrl_c_does(monkeypatch, tmp_path, capsys):

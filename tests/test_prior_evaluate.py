@@ -157,5 +157,5 @@ def test_evaluation_windows_cover_the_clip(rest):
     assert len(evaluation_windows(test_clip, rest_joints=rest)) == 1  # any split
     short = Motion(id="y", source="test", fps=30.0, global_orient=np.zeros((WINDOW - 1, 3)),
                    body_pose=np.zeros((WINDOW - 1, 23, 3)), transl=np.zeros((WINDOW - 1, 3)))
-    with pytest.raises(HCMInputError, match="at least 128"):
-        evaluation_windows(short, rest_joints=rest)
+    padded = evaluation_windows(short, rest_joints=rest)  # one window, its last frame held once
+    assert len(padded) == 1 and padded.lengths.tolist() == [WINDOW - 1]

@@ -135,3 +135,62 @@ def test_training_windows_cache(tmp_path: Path, monkeypatch):
     b = T.training_windows(cfg)
     assert torch.equal(a.local_rot, b.local_rot) and a.ids == b.ids
     assert all(not math.isnan(float(x)) for x in a.joints.flatten()[:10])
+
+
+def _user_folder(folder: Path) -> tuple[list[str], list[str]]:
+    """Four 140-frame motions of a user's own, three whose ids hash to train and one to test."""
+    import numpy as np
+
+    from hcm.motion import Motion, save_motion
+    from hcm.motion.core import split_of
+
+    rng = np.random.default_rng(0)
+    train_ids, test_ids = [], []
+    for k in range(200):
+        mid = f"user/clip{k:03d}"
+        pool = train_ids if split_of(mid) == "train" else test_ids
+        if len(pool) < (3 if pool is train_ids else 1):
+            pool.append(mid)
+        if len(train_ids) == 3 and len(test_ids) == 1:
+            break
+    for mid in train_ids + test_ids:
+        T_ = 140
+        m = Motion(id=mid, source="test", fps=30.0, global_orient=rng.normal(0, 0.2, (T_, 3)),
+                   body_pose=rng.normal(0, 0.2, (T_, 23, 3)), transl=rng.normal(0, 0.1, (T_, 3)))
+        save_motion(folder / f"{mid.split('/')[1]}.npz", m)
+    return train_ids, test_ids
+
+
+def test_leave_one_clip_out_never_trains_on_the_held_out_clip(tmp_path: Path):
+    train_ids, test_ids = _user_folder(tmp_path)
+    base = replace(TINY, motions=str(tmp_path), clips=0)
+    # The user's folder on its own: only the ids of the train split, as before.
+    assert set(T.training_windows(base, cache=False).ids) == set(train_ids)
+    ids = train_ids + test_ids
+    folds = T.leave_one_clip_out(base, ids)
+    assert [h for h, _ in folds] == ids
+    for held, config in folds:
+        ws = T.training_windows(config, cache=False)
+        assert held not in set(ws.ids) and set(ws.ids) == set(ids) - {held}
+        with pytest.raises(AssertionError, match="held-out"):
+            T.assert_train_only(replace(ws, ids=ws.ids[:-1] + (held,)), config)
+    # Procedural test clips stay out even when a user's folder is admitted whole.
+    with pytest.raises(AssertionError, match="test-split"):
+        bad = builtin_motions(1, seed=0, n_frames=130, split="test")[0].id
+        T.assert_train_only(replace(ws, ids=ws.ids[:-1] + (bad,)), folds[0][1])
+    twice = T.training_windows(replace(folds[0][1], folder_repeat=2), cache=False)
+    assert len(twice) == 2 * len(T.training_windows(folds[0][1], cache=False))
+    with pytest.raises(HCMInputError, match="two distinct"):
+        T.leave_one_clip_out(base, ids[:1])
+
+
+def test_a_run_can_start_from_weights(windows, tmp_path: Path):
+    first = T.train_prior(replace(TINY, epochs=1), out=tmp_path / "a.pt", progress=False, windows=windows)
+    second = T.train_prior(replace(TINY, epochs=1, init=str(first), lr=0.0, lr_final=0.0, trans_lr=0.0, warmup=1), out=tmp_path / "b.pt",
+                           progress=False, windows=windows)
+    a, b = torch.load(first, weights_only=True), torch.load(second, weights_only=True)
+    assert all(torch.equal(a["vae"][k], b["vae"][k]) for k in a["vae"])  # lr 0: the start is the file
+    assert json.loads(second.with_suffix(".json").read_text())["init_sha256"] == file_sha256(first)
+    with pytest.raises(HCMInputError, match="sizes"):
+        T.train_prior(replace(TINY, size="s", epochs=1, init=str(first)), out=tmp_path / "c.pt", progress=False,
+                      windows=windows)

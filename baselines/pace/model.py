@@ -90,6 +90,13 @@ class PaceModel(nn.Module):
         p = problem
         self._rest_prior = prior.rest_joints.to(device=p.K.device, dtype=p.K.dtype)
         self._leg_prior = leg_length(self._rest_prior)
+        # A body-conditioned translation network walks each person on their initial shape's skeleton
+        # (β0: fixed, so the stage-1 cache of the decoding stays valid while β moves).
+        self._rest_windows = None
+        if prior.body_conditioned:
+            with torch.no_grad():
+                rest0 = body.rest_joints_torch(p.beta0.to(body.dtype), validate=False)
+            self._rest_windows = take(rest0.to(prior.device, torch.float32), p.lay.track.to(prior.device))
         self._contact = torch.as_tensor(CONTACT_JOINTS, device=p.K.device)
         self._cam_frames = torch.ones(max(p.n_frames - 2, 0), dtype=torch.bool, device=p.K.device)
 
@@ -129,7 +136,8 @@ class PaceModel(nn.Module):
         out = self.prior.decode(v.z_root.to(dev, torch.float32), v.z_local.to(dev, torch.float32))
         out = {k: t.to(p.K.device, dt) for k, t in out.items()}
         out["root"] = rot_z(v.yaw)[:, None] @ out["root_orient"]               # (N, W, 3, 3) world
-        tr = self.prior.translate(out["root"].to(dev, torch.float32), out["local_rot"].to(dev, torch.float32))
+        tr = self.prior.translate(out["root"].to(dev, torch.float32), out["local_rot"].to(dev, torch.float32),
+                                  rest_joints=self._rest_windows)
         out["velocity"] = stitch(tr["velocity"].to(p.K.device, dt), p.lay)    # (F, 3)
         out["height"] = stitch(tr["height"].to(p.K.device, dt), p.lay)        # (F,)
         self._decoded = {k: t.detach() for k, t in out.items()} if cache else None
@@ -145,7 +153,10 @@ class PaceModel(nn.Module):
         # which would zero its gradient for good once a step overshoots.
         beta = v.beta
         rest = self.body.rest_joints_torch(beta.to(self.body.dtype), validate=False).to(p.K.dtype)  # (K, 24, 3)
-        ratio = leg_length(rest) / self._leg_prior                          # (K,)
+        if self._rest_windows is None:
+            ratio = leg_length(rest) / self._leg_prior                      # (K,)
+        else:  # the network already walked each body's own steps
+            ratio = torch.ones(len(rest), dtype=rest.dtype, device=rest.device)
         r_flat = take(ratio, p.flat_track)
         step = vel[:, :2] * r_flat[:, None]
         excl = torch.cumsum(step, 0) - step                                  # exclusive, over all spans

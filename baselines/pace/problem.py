@@ -37,6 +37,7 @@ from baselines.prior.windows import WindowLayout, layout, overlap_pairs, stitch
 from hcm.errors import HCMInputError
 from hcm.geometry import axis_angle_to_matrix
 from hcm.io.observations import SequenceObservations
+from hcm.torch_index import take
 
 #: HCM-24 ankles (the leg length is pelvis height over the ankles).
 _ANKLES = (7, 8)
@@ -263,7 +264,7 @@ class TrackMotion:
     yaw0: Tensor                     # (N,) float64
     beta0: np.ndarray                # (K, 6) median phenotype in [0, 1]
     rest_tracks: Tensor              # (K, 24, 3) float64 rest joints of each track's shape
-    ratio: np.ndarray                # (K,) leg length over the training skeleton's
+    ratio: np.ndarray                # (K,) leg length over the training skeleton's (1 with a body-conditioned prior)
     velocity: np.ndarray             # (F, 3) m/frame of the training skeleton
     height: np.ndarray               # (F,)
     rest0_prior_z: float             # the training skeleton's rest pelvis height
@@ -340,8 +341,15 @@ def track_motion(tracks: list, R0: np.ndarray, R_cam: np.ndarray, prior: MotionP
         lat = {k: v.detach().cpu().to(f64) for k, v in lat.items()}
         dec = prior.decode(lat["mu_root"].to(prior_dev, torch.float32), lat["mu_local"].to(prior_dev, torch.float32))
         root_dec = rot_z(yaw0)[:, None] @ dec["root_orient"].cpu().to(f64)
-        tr_out = prior.translate(root_dec.to(prior_dev, torch.float32), dec["local_rot"].to(prior_dev, torch.float32))
-    ratio = (leg_length(rest_tracks) / leg_length(rest_prior)).numpy()   # (K,)
+        # A body-conditioned network reads each person's own skeleton and walks their steps; the first
+        # networks were trained on one skeleton, whose steps and heights the leg ratio rescales.
+        own = take(rest_tracks, lay.track).to(prior_dev, torch.float32) if prior.body_conditioned else None
+        tr_out = prior.translate(root_dec.to(prior_dev, torch.float32), dec["local_rot"].to(prior_dev, torch.float32),
+                                 rest_joints=own)
+    if prior.body_conditioned:
+        ratio = np.ones(len(rest_tracks))
+    else:
+        ratio = (leg_length(rest_tracks) / leg_length(rest_prior)).numpy()   # (K,)
     vel = stitch(tr_out["velocity"].cpu().to(f64), lay).numpy()          # (F, 3) m/frame, training skeleton
     height = stitch(tr_out["height"].cpu().to(f64), lay).numpy()         # (F,)
     rest0_prior_z = float(rest_prior[0, 2])

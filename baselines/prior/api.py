@@ -107,6 +107,13 @@ class MotionPrior:
         #: The JSON record beside the weights file (steps, losses, timing), when there is one.
         self.record: dict[str, Any] = {}
 
+    @property
+    def body_conditioned(self) -> bool:
+        """Whether the translation network was trained on each body's own skeleton (``aug_bodies`` > 0): it
+        then takes a person's own rest joints (``translate(..., rest_joints=)``) and gives that body's
+        steps and heights, with no rescaling by the leg length."""
+        return int(self.config.get("aug_bodies", 0) or 0) > 0
+
     @classmethod
     def load(cls, path: str | Path | None = None, *, device: str | torch.device = "cpu") -> MotionPrior:
         """Load ``path`` (``None``: the shipped weights) onto ``device``.
@@ -156,9 +163,12 @@ class MotionPrior:
             t = frame_times(self.window, device=z_root.device, dtype=z_root.dtype)
         return self.vae.decode(z_root, z_local, t)
 
-    def translate(self, root_orient: Tensor, local_rot: Tensor, *, start: Tensor | None = None) -> dict[str, Tensor]:
+    def translate(self, root_orient: Tensor, local_rot: Tensor, *, start: Tensor | None = None,
+                  rest_joints: Tensor | None = None) -> dict[str, Tensor]:
         """Local motion ``(N, W, 3, 3)``, ``(N, W, 23, 3, 3)`` → ``velocity (N, W, 3)``, ``height (N, W)``,
-        ``contacts (N, W, 8)`` probabilities and ``transl (N, W, 3)`` (from ``start``, see translation.translate)."""
+        ``contacts (N, W, 8)`` probabilities and ``transl (N, W, 3)`` (from ``start``, see translation.translate).
+        ``rest_joints``: each window's own body ``(N, 24, 3)`` (default: the training skeleton)."""
         from .translation import translate
 
-        return translate(self.translation, root_orient, local_rot, self.rest_joints, start=start)
+        rest = self.rest_joints if rest_joints is None else rest_joints
+        return translate(self.translation, root_orient, local_rot, rest, start=start)

@@ -1,11 +1,16 @@
 """``hcm-train-prior``: train the motion prior, or evaluate weights on motion files.
 
-    hcm-train-prior [--motions builtin[,PATH...]] [--clips N] [--size S] [--epochs N] [--seed S] --out prior.pt
+    hcm-train-prior [--motions builtin[,PATH...]] [--clips N] [--size S] [--epochs N] [--seed S]
+                    [--aug-copies N --aug-speed MIN,MAX --aug-mirror --aug-bodies N --aug-still-deg D
+                     --aug-root-tilt-deg D --short-share P] [--folders-all --hold-out IDS --folder-repeat R]
+                    [--init W.pt] --out prior.pt
     hcm-train-prior --evaluate MOTION.npz... [--weights W] [--fit-steps 300]
     hcm-train-prior --finetune-translation [--weights BASE] [--steps N] [--seed S] --out prior.pt
 
 Training is seeded and resumable: a rerun with the same arguments continues from ``OUT.ckpt``
-(Ctrl-C or SIGTERM writes it and exits 130). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
+(Ctrl-C or SIGTERM writes it and exits 130). The ``--aug-*`` and ``--short-*`` options are the training
+data's augmentations, ``--folders-all``/``--hold-out`` learn from a user's own folders whole or all but
+some clips (docs/prior.md, "Coverage"). ``--evaluate`` loads the shipped (or ``--weights``) prior and prints
 one row per motion (frames, round-trip MPJPE of encode → decode with the true translation, latent-fit
 MPJPE after ``--fit-steps`` Adam steps on z; mm, means over the clip's windows) and as the last line
 ``mean roundtrip_mm X fit_mm Y`` (means over the motions). Motions: HCM ``motion.npz``, AMASS
@@ -41,6 +46,29 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--lr", type=float, default=d.lr)
     ap.add_argument("--logvar-init", type=float, default=d.logvar_init,
                     help=f"initial bias of the encoders' log-variance (default {d.logvar_init:g})")
+    ap.add_argument("--aug-copies", type=int, default=d.aug_copies,
+                    help="augmented copies of every clip, each at a random speed and maybe mirrored (default 0)")
+    ap.add_argument("--aug-speed", default=f"{d.aug_speed_min:g},{d.aug_speed_max:g}", metavar="MIN,MAX",
+                    help="speed range of the copies (default 1,1)")
+    ap.add_argument("--aug-mirror", action="store_true", help="mirror half of the copies left-right")
+    ap.add_argument("--aug-bodies", type=int, default=d.aug_bodies,
+                    help="plan the procedural clips on this many sampled Anny bodies (default 0: the mid body)")
+    ap.add_argument("--aug-still-deg", type=float, default=d.aug_still_deg,
+                    help="per-step smooth rotations of the joints the library keeps still, up to this (degrees)")
+    ap.add_argument("--aug-root-tilt-deg", type=float, default=d.aug_root_tilt_deg,
+                    help="per-step smooth root pitch and roll up to this (degrees)")
+    ap.add_argument("--aug-share", type=float, default=d.aug_share,
+                    help=f"share of each batch the per-step rotations touch (default {d.aug_share:g})")
+    ap.add_argument("--short-share", type=float, default=d.short_share,
+                    help="share of each batch cut to a short window (default 0)")
+    ap.add_argument("--short-min", type=int, default=d.short_min,
+                    help=f"shortest such window in frames (default {d.short_min})")
+    ap.add_argument("--folders-all", action="store_true",
+                    help="learn from every motion of the --motions folders, whatever its id's split (your own split)")
+    ap.add_argument("--hold-out", default="", metavar="IDS", help="motion ids never trained on, comma-separated")
+    ap.add_argument("--folder-repeat", type=int, default=d.folder_repeat,
+                    help="times each folder window appears per epoch (default 1)")
+    ap.add_argument("--init", type=Path, help="start from these weights instead of a fresh initialisation")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
     ap.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     ap.add_argument("--out", type=Path, help="weights file to write (.pt)")
@@ -78,16 +106,15 @@ def evaluate(paths: list[Path], *, weights: Path | None, fit_steps: int) -> int:
     import torch
 
     from .api import MotionPrior
-    from .data import WINDOW, at_fps
+    from .data import at_fps
     from .evaluate import evaluation_windows, latent_fit_mpjpe, roundtrip_mpjpe
 
     if fit_steps < 0:
         raise HCMInputError(f"--fit-steps: expected an integer >= 0, got {fit_steps}")
     motions = [at_fps(read_motion(p)) for p in paths]  # read all first: a bad file fails before any work
     for path, motion in zip(paths, motions):
-        if motion.n_frames < WINDOW:
-            raise HCMInputError(f"{path}: expected a motion of at least {WINDOW} frames at 30 fps (the prior's "
-                                f"window), got {motion.n_frames}")
+        if motion.n_frames < 2:
+            raise HCMInputError(f"{path}: expected a motion of at least 2 frames at 30 fps, got {motion.n_frames}")
     prior = MotionPrior.load(weights)
     rt_all, fit_all = [], []
     print(f"{'motion':40s} {'frames':>7s} {'roundtrip_mm':>13s} {'fit_mm':>8s}")
@@ -116,8 +143,22 @@ def train(args: argparse.Namespace) -> int:
     for src in [s.strip() for s in args.motions.split(",") if s.strip()]:
         if src != "builtin" and not Path(src).is_dir():
             raise HCMInputError(f"--motions: {src!r} is neither 'builtin' nor a folder of motions")
+    try:
+        speed = tuple(float(v) for v in args.aug_speed.split(","))
+    except ValueError:
+        speed = ()
+    if len(speed) != 2:
+        raise HCMInputError(f"--aug-speed: expected MIN,MAX (two numbers), got {args.aug_speed!r}")
     config = TrainConfig(motions=args.motions, clips=args.clips, size=args.size, epochs=args.epochs,
-                         seed=args.seed, batch=args.batch, lr=args.lr, logvar_init=args.logvar_init)
+                         seed=args.seed, batch=args.batch, lr=args.lr, logvar_init=args.logvar_init,
+                         aug_copies=args.aug_copies, aug_speed_min=speed[0], aug_speed_max=speed[1],
+                         aug_mirror=bool(args.aug_mirror), aug_bodies=args.aug_bodies, aug_still_deg=args.aug_still_deg,
+                         aug_root_tilt_deg=args.aug_root_tilt_deg, aug_share=args.aug_share,
+                         short_share=args.short_share, short_min=args.short_min, folders_all=bool(args.folders_all),
+                         hold_out=args.hold_out, folder_repeat=args.folder_repeat,
+                         init="" if args.init is None else str(args.init))
+    if args.init is not None and not args.init.is_file():
+        raise HCMInputError(f"--init: {args.init}: no such weights file")
     torch.set_num_threads(args.threads)
 
     def stop(signum, frame):  # SIGTERM (kill, a batch system) ends the run as Ctrl-C does: checkpoint kept

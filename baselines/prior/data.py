@@ -53,8 +53,15 @@ class WindowSet:
         transl: ``(N, W, 3)`` root translation, heading removed, first pelvis xy at 0, z kept.
         contacts: ``(N, W, 8)`` 0/1 contact labels of :data:`CONTACT_JOINTS`.
         joints: ``(N, W, 24, 3)`` HCM-24 joints (FK of ``rest_joints``) in the canonical frame.
-        rest_joints: ``(24, 3)`` the rest skeleton used.
+        rest_joints: ``(24, 3)`` the rest skeleton of ``joints`` (the VAE's loss; the rotations do not
+            depend on the body).
         ids: motion id of each window.
+        body_rest: ``(N, 24, 3)`` rest skeleton of the body each window's motion was made on, whose
+            rest pelvis ``transl`` is relative to (the translation network learns from it); ``None``:
+            ``rest_joints`` for every window.
+        lengths: ``(N,)`` real frames at the start of each window (int64); the frames after them repeat
+            the last real one (a short clip padded to W, as PACE's windows pad a short track);
+            ``None``: every frame is real.
     """
 
     root_orient: Tensor
@@ -64,9 +71,25 @@ class WindowSet:
     joints: Tensor
     rest_joints: Tensor
     ids: tuple[str, ...]
+    body_rest: Tensor | None = None
+    lengths: Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.root_orient.shape[0])
+
+    def bodies(self) -> Tensor:
+        """``(N, 24, 3)`` each window's own rest skeleton (``body_rest``, else ``rest_joints`` repeated)."""
+        if self.body_rest is not None:
+            return self.body_rest
+        return self.rest_joints.expand(len(self), *self.rest_joints.shape)
+
+    def valid(self) -> Tensor:
+        """``(N, W)`` bool: True on real frames, False on padding."""
+        W = self.root_orient.shape[1]
+        frame = torch.arange(W, device=self.root_orient.device)
+        if self.lengths is None:
+            return torch.ones((len(self), W), dtype=torch.bool, device=self.root_orient.device)
+        return frame[None] < self.lengths.to(frame.device)[:, None]
 
     def subset(self, index: Tensor | slice) -> WindowSet:
         """The windows ``index`` selects (a slice, an index tensor or a boolean mask over N)."""
@@ -80,13 +103,24 @@ class WindowSet:
             ids = tuple(self.ids[i] for i in index.tolist())
         return WindowSet(root_orient=self.root_orient[index], local_rot=self.local_rot[index],
                          transl=self.transl[index], contacts=self.contacts[index], joints=self.joints[index],
-                         rest_joints=self.rest_joints, ids=ids)
+                         rest_joints=self.rest_joints, ids=ids,
+                         body_rest=None if self.body_rest is None else self.body_rest[index],
+                         lengths=None if self.lengths is None else self.lengths[index])
 
     def to(self, device: str | torch.device) -> WindowSet:
         """The same windows on ``device``."""
         return WindowSet(root_orient=self.root_orient.to(device), local_rot=self.local_rot.to(device),
                          transl=self.transl.to(device), contacts=self.contacts.to(device),
-                         joints=self.joints.to(device), rest_joints=self.rest_joints.to(device), ids=self.ids)
+                         joints=self.joints.to(device), rest_joints=self.rest_joints.to(device), ids=self.ids,
+                         body_rest=None if self.body_rest is None else self.body_rest.to(device),
+                         lengths=None if self.lengths is None else self.lengths.to(device))
+
+    #: The tensor fields, in the order :func:`data_version` hashes them (optional ones when present).
+    TENSORS = ("root_orient", "local_rot", "transl", "contacts", "joints", "rest_joints", "body_rest", "lengths")
+
+    def tensors(self) -> dict[str, Tensor]:
+        """The tensor fields that are set, by name (what a cache file stores beside ``ids``)."""
+        return {k: getattr(self, k) for k in self.TENSORS if getattr(self, k) is not None}
 
 
 def rest_axes(rest_joints) -> tuple[np.ndarray, np.ndarray]:
@@ -107,19 +141,20 @@ def rest_axes(rest_joints) -> tuple[np.ndarray, np.ndarray]:
 
 def heading_yaw(root_orient: Tensor, *, rest_forward: Tensor | np.ndarray | None = None) -> Tensor:
     """Heading angle (rad, about +Z) of root orientations ``(..., 3, 3)`` → ``(...)``, relative to the
-    rest pose: 0 when the body faces ``rest_forward`` (default −Y, the hcm.body rest facing).
+    rest pose: 0 when the body faces ``rest_forward`` (default −Y, the hcm.body rest facing; ``(3,)`` or
+    any shape ``(..., 3)`` that broadcasts against the rotations' batch).
 
     The heading is the horizontal part of the rotated forward axis plus that of the rotated left axis
     turned by −90° about +Z, so it stays defined when the body lies along its forward axis.
     """
     R = torch.as_tensor(root_orient)
     f = torch.as_tensor(BODY_FORWARD if rest_forward is None else rest_forward, dtype=R.dtype, device=R.device)
-    left = torch.stack([-f[1], f[0], torch.zeros_like(f[0])])  # up × forward
-    fw = R @ f
-    lw = R @ left
+    left = torch.stack([-f[..., 1], f[..., 0], torch.zeros_like(f[..., 0])], dim=-1)  # up × forward
+    fw = (R @ f[..., None])[..., 0]
+    lw = (R @ left[..., None])[..., 0]
     hx = fw[..., 0] + lw[..., 1]
     hy = fw[..., 1] - lw[..., 0]
-    return torch.atan2(hy, hx) - torch.atan2(f[1], f[0])
+    return torch.atan2(hy, hx) - torch.atan2(f[..., 1], f[..., 0])
 
 
 def rot_z(yaw: Tensor) -> Tensor:
@@ -176,23 +211,40 @@ def _motion_tensors(motion: Motion) -> tuple[Tensor, Tensor, Tensor, Tensor]:
 
 
 def windows_from_starts(motions: Sequence[Motion], starts: Sequence[Sequence[int]], *, rest_joints,
-                        window: int = WINDOW) -> WindowSet:
-    """Canonical windows of 30 fps ``motions`` at the given first frames (one list per motion)."""
+                        window: int = WINDOW, bodies: Sequence | None = None) -> WindowSet:
+    """Canonical windows of 30 fps ``motions`` at the given first frames (one list per motion).
+
+    Args:
+        rest_joints: ``(24, 3)`` skeleton of the windows' ``joints``.
+        bodies: ``(24, 3)`` per motion, the rest skeleton it was made on (its facing and rest pelvis
+            canonicalise it, and it becomes the windows' ``body_rest``); ``None``: ``rest_joints``.
+
+    A window running past a motion's last frame (a clip shorter than ``window``) repeats that frame and
+    records its real length in ``lengths``.
+    """
     from hcm.torch_geometry import forward_kinematics
 
     rest64 = torch.as_tensor(np.asarray(rest_joints), dtype=torch.float64)
     if rest64.shape != (NUM_JOINTS, 3):
         raise HCMInputError(f"rest_joints: expected a (24, 3) array, got shape {tuple(rest64.shape)}")
-    go_l, lr_l, tr_l, ct_l, ids = [], [], [], [], []
-    for motion, ss in zip(motions, starts):
+    if bodies is not None and len(bodies) != len(motions):
+        raise HCMInputError(f"bodies: expected one (24, 3) skeleton per motion ({len(motions)}), got {len(bodies)}")
+    go_l, lr_l, tr_l, ct_l, ids, body_l, len_l = [], [], [], [], [], [], []
+    for i, (motion, ss) in enumerate(zip(motions, starts)):
         go, lr, tr, ct = _motion_tensors(motion)
+        body = rest64 if bodies is None else torch.as_tensor(np.asarray(bodies[i]), dtype=torch.float64)
+        if body.shape != (NUM_JOINTS, 3):
+            raise HCMInputError(f"bodies[{i}]: expected a (24, 3) array, got shape {tuple(body.shape)}")
         for s in ss:
-            g, t = canonicalize(go[s:s + window], tr[s:s + window], rest_joints=rest64)
+            frames = torch.arange(s, s + window).clamp(max=motion.n_frames - 1)
+            g, t = canonicalize(go[frames], tr[frames], rest_joints=body)
             go_l.append(g)
             tr_l.append(t)
-            lr_l.append(lr[s:s + window])
-            ct_l.append(ct[s:s + window])
+            lr_l.append(lr[frames])
+            ct_l.append(ct[frames])
             ids.append(motion.id)
+            body_l.append(body)
+            len_l.append(min(window, motion.n_frames - s))
     if not ids:
         empty = torch.zeros((0, window))
         return WindowSet(root_orient=empty.new_zeros((0, window, 3, 3)),
@@ -201,8 +253,29 @@ def windows_from_starts(motions: Sequence[Motion], starts: Sequence[Sequence[int
                          joints=empty.new_zeros((0, window, NUM_JOINTS, 3)), rest_joints=rest64.float(), ids=())
     go_all, lr_all, tr_all = torch.stack(go_l), torch.stack(lr_l), torch.stack(tr_l)
     joints, _ = forward_kinematics(rest64, go_all, lr_all, tr_all)
+    lengths = torch.as_tensor(len_l, dtype=torch.long)
     return WindowSet(root_orient=go_all.float(), local_rot=lr_all.float(), transl=tr_all.float(),
-                     contacts=torch.stack(ct_l), joints=joints.float(), rest_joints=rest64.float(), ids=tuple(ids))
+                     contacts=torch.stack(ct_l), joints=joints.float(), rest_joints=rest64.float(), ids=tuple(ids),
+                     body_rest=None if bodies is None else torch.stack(body_l).float(),
+                     lengths=None if bool((lengths == window).all()) else lengths)
+
+
+def concat_windows(sets: Sequence[WindowSet]) -> WindowSet:
+    """One :class:`WindowSet` of several with the same ``rest_joints``: ``body_rest`` and ``lengths`` are
+    kept where any set has them (the others' filled with ``rest_joints`` and the full window)."""
+    sets = [w for w in sets]
+    if not sets:
+        raise HCMInputError("concat_windows: expected at least one set of windows")
+    rest = sets[0].rest_joints
+    if any(not torch.equal(w.rest_joints, rest) for w in sets[1:]):
+        raise HCMInputError("concat_windows: expected windows on one rest skeleton")
+    d = {k: torch.cat([getattr(w, k) for w in sets]) for k in ("root_orient", "local_rot", "transl", "contacts", "joints")}
+    if any(w.body_rest is not None for w in sets):
+        d["body_rest"] = torch.cat([w.bodies() for w in sets])
+    if any(w.lengths is not None for w in sets):
+        d["lengths"] = torch.cat([w.lengths if w.lengths is not None else
+                                  torch.full((len(w),), w.root_orient.shape[1], dtype=torch.long) for w in sets])
+    return WindowSet(**d, rest_joints=rest, ids=tuple(i for w in sets for i in w.ids))
 
 
 def at_fps(motion: Motion) -> Motion:
@@ -215,7 +288,7 @@ def at_fps(motion: Motion) -> Motion:
 
 
 def motion_windows(motions: Sequence[Motion], *, rest_joints, window: int = WINDOW, stride: int = 32,
-                   split: str | None = "train") -> WindowSet:
+                   split: str | None = "train", bodies: Sequence | None = None) -> WindowSet:
     """Canonical windows of ``window`` frames every ``stride`` frames of each motion, at 30 fps.
 
     Args:
@@ -223,6 +296,7 @@ def motion_windows(motions: Sequence[Motion], *, rest_joints, window: int = WIND
         rest_joints: ``(24, 3)`` rest skeleton for the joints (and the facing / rest pelvis).
         split: every motion must belong to this split (``"train"`` for training data); ``None``
             accepts any split and is for evaluation only.
+        bodies: the rest skeleton each motion was made on (see :func:`windows_from_starts`).
 
     Clips shorter than ``window`` frames (at 30 fps) give no window; :func:`dropped_short` counts them.
 
@@ -241,7 +315,7 @@ def motion_windows(motions: Sequence[Motion], *, rest_joints, window: int = WIND
                                 f"e.g. {wrong[0]!r}; the test split never enters training data")
     motions = [at_fps(m) for m in motions]
     starts = [_window_starts(m.n_frames, int(window), int(stride)) for m in motions]
-    return windows_from_starts(motions, starts, rest_joints=rest_joints, window=int(window))
+    return windows_from_starts(motions, starts, rest_joints=rest_joints, window=int(window), bodies=bodies)
 
 
 def dropped_short(motions: Sequence[Motion], *, window: int = WINDOW) -> int:
@@ -250,10 +324,11 @@ def dropped_short(motions: Sequence[Motion], *, window: int = WINDOW) -> int:
 
 
 def builtin_motions(n_clips: int, *, seed: int, n_frames: int = 300, split: str = "train",
-                    rest_joints: np.ndarray | None = None) -> list[Motion]:
+                    rest_joints: np.ndarray | None = None, bodies: Sequence[np.ndarray] | None = None) -> list[Motion]:
     """``n_clips`` procedural clips of ``split`` only, the 12 families in turn (clip k is family k mod 12),
     planned on ``rest_joints (24, 3)`` (default: Anny's mid body): the same parameters on another body give
-    that body's steps (the gait scales with its stature).
+    that body's steps (the gait scales with its stature). With ``bodies`` (a list of ``(24, 3)``
+    skeletons), clip k is planned on ``bodies[k % len(bodies)]`` instead.
 
     Clip k's parameters come from ``np.random.default_rng([seed, k, a])`` for attempts a = 0, 1, …,
     kept at the first attempt whose clip falls in ``split`` (20 % of parameter sets are ``test``).
@@ -278,7 +353,7 @@ def builtin_motions(n_clips: int, *, seed: int, n_frames: int = 300, split: str 
             family = FAMILIES[k % len(FAMILIES)]
             for a in range(10_000):
                 m = sample(family, np.random.default_rng([int(seed), k, a]), n_frames=int(n_frames), fps=FPS,
-                           rest_joints=rest_joints)
+                           rest_joints=rest_joints if not bodies else bodies[k % len(bodies)])
                 if m.split == split:
                     out.append(m)
                     break
@@ -353,8 +428,9 @@ def mid_rest_joints() -> np.ndarray:
 def data_version(windows: WindowSet) -> str:
     """``sha256`` (hex) over the tensors' shapes and bytes and the ids: the same windows, the same hash."""
     h = hashlib.sha256()
-    for name in ("root_orient", "local_rot", "transl", "contacts", "joints", "rest_joints"):
-        t = getattr(windows, name).detach().to("cpu", torch.float32).contiguous()
+    # The optional fields enter only when set, so windows without them hash as they always did.
+    for name, t in windows.tensors().items():
+        t = t.detach().to("cpu", torch.float32).contiguous()
         h.update(f"{name}{tuple(t.shape)}".encode())
         h.update(t.numpy().tobytes())
     h.update("\n".join(windows.ids).encode("utf-8"))

@@ -44,19 +44,29 @@ def _decode_joints(prior, z_root: Tensor, z_local: Tensor, w: WindowSet) -> Tens
     return joints
 
 
-def _mpjpe_mm(joints: Tensor, target: Tensor) -> Tensor:
-    return torch.linalg.norm(joints - target, dim=-1).mean(dim=(1, 2)) * 1000.0
+def _mpjpe_mm(joints: Tensor, target: Tensor, real: Tensor | None = None) -> Tensor:
+    """``(n,)`` mean joint error (mm) of each window over its real frames ``real (n, W)`` (all if None)."""
+    err = torch.linalg.norm(joints - target, dim=-1).mean(dim=2)  # (n, W)
+    if real is None:
+        return err.mean(dim=1) * 1000.0
+    m = real.to(err.dtype)
+    return (err * m).sum(dim=1) / m.sum(dim=1) * 1000.0
+
+
+def _real(w: WindowSet) -> Tensor | None:
+    return None if w.lengths is None else w.valid()
 
 
 def roundtrip_mpjpe(prior, windows: WindowSet) -> Tensor:
-    """``(N,)`` MPJPE (mm) of encode (the mean latents) → decode of all frames → FK against ``windows.joints``."""
+    """``(N,)`` MPJPE (mm) of encode (the mean latents) → decode of all frames → FK against ``windows.joints``,
+    over each window's real frames (a short clip's window is padded by holding its last frame)."""
     out = []
     dev = _device(prior)
     with torch.no_grad():
         for i in range(0, len(windows), BATCH):
             w = windows.subset(slice(i, i + BATCH)).to(dev)
             lat = prior.encode(w.root_orient, w.local_rot)
-            out.append(_mpjpe_mm(_decode_joints(prior, lat["mu_root"], lat["mu_local"], w), w.joints).cpu())
+            out.append(_mpjpe_mm(_decode_joints(prior, lat["mu_root"], lat["mu_local"], w), w.joints, _real(w)).cpu())
     return torch.cat(out) if out else torch.zeros(0)
 
 
@@ -80,13 +90,13 @@ def latent_fit_mpjpe(prior, windows: WindowSet, *, steps: int = 300, lr: float =
         z = [lat["mu_root"].detach().clone().requires_grad_(True), lat["mu_local"].detach().clone().requires_grad_(True)]
         opt = torch.optim.Adam(z, lr=lr)
         for _ in range(int(steps)):
-            loss = _mpjpe_mm(_decode_joints(prior, z[0], z[1], w), w.joints).sum() / 1000.0
+            loss = _mpjpe_mm(_decode_joints(prior, z[0], z[1], w), w.joints, _real(w)).sum() / 1000.0
             grads = torch.autograd.grad(loss, z)  # leaves the prior's .grad untouched
             for zi, g in zip(z, grads):
                 zi.grad = g
             opt.step()
         with torch.no_grad():
-            out.append(_mpjpe_mm(_decode_joints(prior, z[0], z[1], w), w.joints).cpu())
+            out.append(_mpjpe_mm(_decode_joints(prior, z[0], z[1], w), w.joints, _real(w)).cpu())
     return torch.cat(out) if out else torch.zeros(0)
 
 
@@ -190,13 +200,17 @@ def data_stats(windows: WindowSet) -> dict[str, float]:
 def evaluation_windows(motion: Motion, *, rest_joints) -> WindowSet:
     """Windows covering a whole clip of any split, at 30 fps: frames 0, W, 2W, … and a last window
     ending at the clip's last frame (overlapping the one before it unless the length is a multiple of W).
+    A clip shorter than one window (128 frames) is one window of its frames, padded by holding its last
+    frame (``lengths`` says how many are real), as PACE pads a short track.
 
     Raises:
-        HCMInputError: the clip is shorter than one window (128 frames at 30 fps).
+        HCMInputError: the clip has fewer than 2 frames at 30 fps.
     """
     m = at_fps(motion)
+    if m.n_frames < 2:
+        raise HCMInputError(f"motion {motion.id}: {m.n_frames} frame(s) at 30 fps; the prior needs at least 2")
     if m.n_frames < WINDOW:
-        raise HCMInputError(f"motion {motion.id}: {m.n_frames} frames at 30 fps; the prior needs at least {WINDOW}")
+        return windows_from_starts([m], [[0]], rest_joints=rest_joints)
     starts = list(range(0, m.n_frames - WINDOW + 1, WINDOW))
     if starts[-1] != m.n_frames - WINDOW:
         starts.append(m.n_frames - WINDOW)

@@ -127,7 +127,8 @@ def decoded_batch(prior: MotionPrior, batch: WindowSet, noise: DetectorNoise | N
         lat = prior.encode(root, local)
         dec = prior.decode(lat["mu_root"], lat["mu_local"])
     return WindowSet(root_orient=dec["root_orient"], local_rot=dec["local_rot"], transl=batch.transl,
-                     contacts=batch.contacts, joints=batch.joints, rest_joints=batch.rest_joints, ids=batch.ids)
+                     contacts=batch.contacts, joints=batch.joints, rest_joints=batch.rest_joints, ids=batch.ids,
+                     body_rest=batch.body_rest)
 
 
 def finetune_translation(prior: MotionPrior, windows: WindowSet, config: FinetuneConfig, *,

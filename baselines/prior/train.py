@@ -27,7 +27,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ from .api import WEIGHTS_FORMAT, WEIGHTS_VERSION
 from .data import (
     WindowSet,
     builtin_motions,
+    concat_windows,
     data_version,
     folder_motions,
     mid_rest_joints,
@@ -76,6 +77,27 @@ class TrainConfig:
         w_rot, w_joints, w_contacts: weights of the geodesic, joint-L1 and contact-BCE terms.
         trans_channels, trans_layers, trans_kernel, trans_lr: the translation network and its lr.
         checkpoint_every: steps between checkpoints.
+        aug_copies: physical copies of every clip (``augment.physical_copies``; 0: none), each played at a
+            speed drawn log-uniformly from ``[aug_speed_min, aug_speed_max]`` and, with ``aug_mirror``,
+            mirrored left-right with probability one half.
+        aug_bodies: the procedural clips are planned on this many Anny bodies from ``sample_phenotype``
+            (clip k on body k mod n; 0: the mid body only); the translation network learns on each one's
+            own skeleton.
+        aug_still_deg, aug_root_tilt_deg: per training step, on ``aug_share`` of the VAE's windows, smooth
+            rotations (no frequency above ``aug_band_hz``) of the joints the library keeps still, up to
+            ``aug_still_deg`` times each joint's share (``augment.STILL_JOINTS``), and a root pitch and
+            roll up to ``aug_root_tilt_deg`` (0 and 0: none).
+        short_share, short_min: per step, that share of the VAE's windows is cut to a random length in
+            ``[short_min, 128)`` frames, the rest of the window holding the last real frame (as PACE pads a
+            short track), and the loss counts the real frames only (0: none).
+        folders_all: learn from every motion of the ``motions`` folders whatever its id's split (the
+            user's own data, split by the user: leave-one-clip-out, or all of it for shipped weights);
+            the procedural test split never enters either way. Default: only their ``train`` motions.
+        hold_out: comma-separated motion ids never trained on (the clip a leave-one-clip-out run tests).
+        folder_repeat: each folder window appears this many times per epoch (a few real clips among
+            thousands of procedural windows).
+        init: a weights file to start from instead of a fresh initialisation (its sizes must match);
+            its sha256 goes into the record.
     """
 
     motions: str = "builtin"
@@ -102,16 +124,49 @@ class TrainConfig:
     trans_kernel: int = 15
     trans_lr: float = 1e-3
     checkpoint_every: int = 200
+    aug_copies: int = 0
+    aug_speed_min: float = 1.0
+    aug_speed_max: float = 1.0
+    aug_mirror: bool = False
+    aug_bodies: int = 0
+    aug_still_deg: float = 0.0
+    aug_root_tilt_deg: float = 0.0
+    aug_share: float = 0.5
+    aug_band_hz: float = 1.0
+    short_share: float = 0.0
+    short_min: int = 30
+    folders_all: bool = False
+    hold_out: str = ""
+    folder_repeat: int = 1
+    init: str = ""
 
     def __post_init__(self) -> None:
         size_config(self.size)
+        zero_ok = ("clips", "aug_copies", "aug_bodies")
         for name in ("clips", "clip_frames", "stride", "epochs", "batch", "train_frames", "kl_cycles", "trans_channels",
-                     "trans_layers", "trans_kernel", "checkpoint_every"):
+                     "trans_layers", "trans_kernel", "checkpoint_every", "aug_copies", "aug_bodies", "short_min",
+                     "folder_repeat"):
             v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "clips" else 1):
+            if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name in zero_ok else 1):
                 raise HCMInputError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
+        for name in ("aug_mirror", "folders_all"):
+            if not isinstance(getattr(self, name), bool):
+                raise HCMInputError(f"TrainConfig.{name}: expected true or false, got {getattr(self, name)!r}")
+        for name in ("hold_out", "init"):
+            if not isinstance(getattr(self, name), str):
+                raise HCMInputError(f"TrainConfig.{name}: expected a string, got {getattr(self, name)!r}")
+        for name in ("aug_share", "short_share"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0.0 <= v <= 1.0:
+                raise HCMInputError(f"TrainConfig.{name}: expected a share in [0, 1], got {v!r}")
+        if not isinstance(self.aug_speed_min, (int, float)) or not isinstance(self.aug_speed_max, (int, float)) \
+                or not 0.0 < self.aug_speed_min <= self.aug_speed_max <= 4.0:
+            raise HCMInputError(f"TrainConfig.aug_speed_min/max: expected 0 < min <= max <= 4, got "
+                                f"{self.aug_speed_min!r}, {self.aug_speed_max!r}")
+        if not 2 <= self.short_min < 128:
+            raise HCMInputError(f"TrainConfig.short_min: expected 2 <= short_min < 128, got {self.short_min!r}")
         for name in ("lr", "lr_final", "kl_weight", "grad_clip", "trans_lr", "w_rot", "w_joints", "w_contacts",
-                     "logvar_init", "seed", "warmup"):
+                     "logvar_init", "seed", "warmup", "aug_still_deg", "aug_root_tilt_deg", "aug_band_hz"):
             v = getattr(self, name)
             signed = name == "logvar_init"  # a log-variance: negative is the usual start
             if not isinstance(v, (int, float)) or not math.isfinite(v) or (v < 0 and not signed):
@@ -122,8 +177,22 @@ class TrainConfig:
     def sources(self) -> list[str]:
         return [s.strip() for s in self.motions.split(",") if s.strip()]
 
+    def held_out(self) -> set[str]:
+        """Motion ids never trained on."""
+        return {s.strip() for s in self.hold_out.split(",") if s.strip()}
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    def physical_augmentation(self) -> dict[str, Any]:
+        """The options that change the training windows (empty when none is on: the data as before)."""
+        d = {"aug_copies": self.aug_copies, "aug_speed_min": self.aug_speed_min, "aug_speed_max": self.aug_speed_max,
+             "aug_mirror": self.aug_mirror, "aug_bodies": self.aug_bodies}
+        return d if (self.aug_copies or self.aug_bodies) else {}
+
+    def kinematic_augmentation(self) -> bool:
+        """Whether the VAE's batches get the per-step rotations."""
+        return self.aug_share > 0 and (self.aug_still_deg > 0 or self.aug_root_tilt_deg > 0)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
@@ -136,65 +205,101 @@ class TrainConfig:
 
 # ---------------------------------------------------------------- data
 
-def _spec_key(config: TrainConfig) -> str:
-    """Cache key of the windows a config asks for (folders by their files' names, sizes and mtimes)."""
-    parts: list[Any] = [config.clips, config.clip_frames, config.stride, config.seed, "v1"]
-    for src in config.sources():
-        if src == "builtin":
-            parts.append("builtin")
-        else:
-            root = Path(src).resolve()
-            files = sorted(p for p in root.rglob("*") if p.is_file()) if root.is_dir() else []
-            parts.append([str(root)] + [(str(p), p.stat().st_size, p.stat().st_mtime_ns) for p in files])
+def _source_key(config: TrainConfig, index: int, src: str) -> str:
+    """Cache key of one motion source's windows (folders by their files' names, sizes and mtimes)."""
+    parts: list[Any] = [config.stride, config.seed, "v2", index]
+    if src == "builtin":
+        parts += [config.clips, config.clip_frames, "builtin"]
+    else:
+        root = Path(src).resolve()
+        files = sorted(p for p in root.rglob("*") if p.is_file()) if root.is_dir() else []
+        parts += [[str(root)] + [(str(p), p.stat().st_size, p.stat().st_mtime_ns) for p in files],
+                  config.folders_all, sorted(config.held_out())]
+    if config.physical_augmentation():
+        parts.append(config.physical_augmentation())
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
 
 
+def _source_windows(config: TrainConfig, index: int, src: str, body_set: np.ndarray | None) -> WindowSet:
+    """The training windows of one source of ``config.motions`` (source ``index``), with its physical
+    augmentations; procedural clips on the config's bodies, a folder's on the mid body."""
+    from .augment import physical_copies
+
+    rest = mid_rest_joints()
+    if src == "builtin":
+        motions = builtin_motions(config.clips, seed=config.seed, n_frames=config.clip_frames, split="train",
+                                  bodies=None if body_set is None else list(body_set))
+        bodies = [rest if body_set is None else body_set[k % len(body_set)] for k in range(len(motions))]
+    else:
+        # Folders hold both splits: only the train motions may be learned from, unless the user splits
+        # their own data (folders_all); held-out clips never.
+        motions = [replace(m, split="train") if config.folders_all else m for m in folder_motions(src)
+                   if (config.folders_all or m.split == "train") and m.id not in config.held_out()]
+        bodies = [rest] * len(motions)
+    if any(m.split != "train" for m in motions):  # the data functions refuse it too; never rely on one check
+        raise AssertionError("a test-split motion reached the training data")
+    if config.held_out() & {m.id for m in motions}:
+        raise AssertionError("a held-out motion reached the training data")
+    if config.aug_copies:
+        motions, origin = physical_copies(motions, copies=config.aug_copies, mirror=config.aug_mirror,
+                                          speed=(config.aug_speed_min, config.aug_speed_max), seed=config.seed,
+                                          source=index)
+        bodies = [bodies[k] for k in origin]
+    return motion_windows(motions, rest_joints=rest, stride=config.stride, split="train",
+                          bodies=None if body_set is None else bodies)
+
+
 def training_windows(config: TrainConfig, *, cache: bool = True) -> WindowSet:
-    """The train-split windows of ``config`` (built once, then read from ``CACHE_DIR``).
+    """The train-split windows of ``config``: each source's built once, then read from ``CACHE_DIR``
+    (the procedural windows of a recipe are shared by every leave-one-clip-out fold); a folder's windows
+    repeated ``folder_repeat`` times.
 
     Raises:
         HCMInputError: a source is neither ``builtin`` nor a folder of motions, or no window results.
     """
-    key = _spec_key(config)
-    path = CACHE_DIR / f"windows-{key}.pt"
-    if cache and path.is_file():
-        try:
-            d = torch.load(path, map_location="cpu", weights_only=True)
-            ws = WindowSet(**{k: d[k] for k in ("root_orient", "local_rot", "transl", "contacts", "joints",
-                                                "rest_joints")}, ids=tuple(d["ids"]))
-            assert_train_only(ws)
-            return ws
-        except AssertionError:
-            raise
-        except Exception:  # noqa: BLE001 - a stale or broken cache file: rebuild it
-            pass
-    motions = []
-    for src in config.sources():
-        if src == "builtin":
-            motions += builtin_motions(config.clips, seed=config.seed, n_frames=config.clip_frames, split="train")
-        else:
-            # Folders hold both splits: only the train motions may be learned from.
-            motions += [m for m in folder_motions(src) if m.split == "train"]
-    if any(m.split != "train" for m in motions):  # the data functions refuse it too; never rely on one check
-        raise AssertionError("a test-split motion reached the training data")
-    ws = motion_windows(motions, rest_joints=mid_rest_joints(), stride=config.stride, split="train")
+    from .augment import sample_bodies
+
+    body_set = None
+    sets = []
+    for index, src in enumerate(config.sources()):
+        path = CACHE_DIR / f"windows-{_source_key(config, index, src)}.pt"
+        ws = None
+        if cache and path.is_file():
+            try:
+                d = torch.load(path, map_location="cpu", weights_only=True)
+                ws = WindowSet(**{k: d[k] for k in WindowSet.TENSORS if k in d}, ids=tuple(d["ids"]))
+            except Exception:  # noqa: BLE001 - a stale or broken cache file: rebuild it
+                ws = None
+        if ws is None:
+            if config.aug_bodies and body_set is None:
+                body_set = sample_bodies(config.aug_bodies, seed=config.seed)
+            ws = _source_windows(config, index, src, body_set)
+            if cache:
+                d = dict(ws.tensors())
+                d["ids"] = list(ws.ids)
+                with atomic_open(path, "wb") as f:
+                    torch.save(d, f)
+        if src != "builtin" and config.folder_repeat > 1 and len(ws):
+            ws = ws.subset(torch.arange(len(ws)).repeat(config.folder_repeat))
+        sets.append(ws)
+    ws = concat_windows(sets)
     if len(ws) == 0:
         raise HCMInputError(f"--motions {config.motions!r} with --clips {config.clips}: expected at least one "
                             f"128-frame window of the train split, got none")
-    assert_train_only(ws)
-    if cache:
-        d = {k: getattr(ws, k) for k in ("root_orient", "local_rot", "transl", "contacts", "joints", "rest_joints")}
-        d["ids"] = list(ws.ids)
-        with atomic_open(path, "wb") as f:
-            torch.save(d, f)
+    assert_train_only(ws, config)
     return ws
 
 
-def assert_train_only(ws: WindowSet) -> None:
-    """Refuse windows of a test-split motion (procedural ids carry their split's hash)."""
-    bad = [i for i in set(ws.ids) if split_of(i.split("-skel")[0]) != "train"]
+def assert_train_only(ws: WindowSet, config: TrainConfig | None = None) -> None:
+    """Refuse windows of a test-split motion (procedural ids carry their split's hash). With a config whose
+    ``folders_all`` admits a user's folders whole, only motions from outside ``builtin`` may be of the
+    test split; held-out ids never appear."""
+    user = config is not None and config.folders_all
+    bad = [i for i in set(ws.ids) if split_of(i.split("-skel")[0]) != "train" and not (user and not i.startswith("builtin/"))]
     if bad:
         raise AssertionError(f"test-split motion {bad[0]!r} in the training windows")
+    if config is not None and config.held_out() & set(ws.ids):
+        raise AssertionError(f"held-out motion {sorted(config.held_out() & set(ws.ids))[0]!r} in the training windows")
 
 
 # ---------------------------------------------------------------- losses
@@ -237,13 +342,23 @@ def vae_loss(vae: MotionVAE, batch: WindowSet, config: TrainConfig, *, kl_w: flo
     lat, dec = vae(batch.root_orient, batch.local_rot, generator=generator, sample=sample, frames=frames)
     sel = slice(None) if frames is None else frames
     root_gt, local_gt = batch.root_orient[:, sel], batch.local_rot[:, sel]
-    rot_root = geodesic(dec["root_orient"], root_gt).mean()
-    rot_local = geodesic(dec["local_rot"], local_gt).mean()
+    # Padded frames of short windows (``lengths``) count nowhere; without them, plain means.
+    real = None if batch.lengths is None else batch.valid()[:, sel]
+
+    def mean(x: Tensor) -> Tensor:
+        if real is None:
+            return x.mean()
+        m = real.reshape(real.shape + (1,) * (x.ndim - 2)).to(x.dtype)
+        return (x * m).sum() / (m.sum() * (x.numel() // m.numel()))
+
+    rot_root = mean(geodesic(dec["root_orient"], root_gt))
+    rot_local = mean(geodesic(dec["local_rot"], local_gt))
     joints, _ = forward_kinematics(batch.rest_joints, dec["root_orient"], dec["local_rot"], batch.transl[:, sel])
     err = joints - batch.joints[:, sel]
-    l1 = err.abs().mean()
-    mpjpe = err.detach().norm(dim=-1).mean()
-    bce = torch.nn.functional.binary_cross_entropy_with_logits(dec["contact_logits"], batch.contacts[:, sel])
+    l1 = mean(err.abs())
+    mpjpe = mean(err.detach().norm(dim=-1))
+    bce = mean(torch.nn.functional.binary_cross_entropy_with_logits(dec["contact_logits"], batch.contacts[:, sel],
+                                                                    reduction="none"))
     kl = kl_term(lat)
     loss = config.w_rot * (rot_root + rot_local) + config.w_joints * l1 + config.w_contacts * bce + kl_w * kl
     loss_d = loss.detach()
@@ -251,6 +366,21 @@ def vae_loss(vae: MotionVAE, batch: WindowSet, config: TrainConfig, *, kl_w: flo
              "rot_local_deg": math.degrees(float(rot_local.detach())), "mpjpe_mm": 1000.0 * float(mpjpe),
              "bce": float(bce.detach()), "kl": float(kl.detach())}
     return loss, parts
+
+
+def augment_batch(batch: WindowSet, config: TrainConfig, step: int) -> WindowSet:
+    """The VAE's batch of step ``step``: the per-step rotations and short windows of ``config``, drawn from
+    generators seeded by ``(seed, 5, step)`` and ``(seed, 6, step)`` (the batch itself when both are off)."""
+    from .augment import kinematic_augment, shorten_windows
+
+    if config.kinematic_augmentation():
+        batch = kinematic_augment(batch, still_deg=config.aug_still_deg, root_tilt_deg=config.aug_root_tilt_deg,
+                                  share=config.aug_share, band_hz=config.aug_band_hz,
+                                  generator=_stream(config.seed, 5, step))
+    if config.short_share > 0:
+        batch = shorten_windows(batch, share=config.short_share, min_frames=config.short_min,
+                                generator=_stream(config.seed, 6, step))
+    return batch
 
 
 # ---------------------------------------------------------------- models
@@ -318,6 +448,18 @@ def _read_checkpoint(ckpt: Path) -> dict[str, Any]:
     return st
 
 
+def _load_init(path: Path, vae: MotionVAE, trans: torch.nn.Module) -> None:
+    """Start from the weights in ``path`` (a file of :func:`write_weights`, sizes as the config's)."""
+    from .api import _load_module, read_weights
+
+    d = read_weights(path)
+    if dict(d["vae_config"]) != dict(vae.config) or dict(d["translation_config"]) != dict(trans.config):
+        raise HCMInputError(f"{path}: TrainConfig.init: expected weights of the run's sizes (vae {dict(vae.config)}, "
+                            f"translation {dict(trans.config)}), got {d['vae_config']}, {d['translation_config']}")
+    _load_module(path, "vae", vae, d["vae"])
+    _load_module(path, "translation", trans, d["translation"])
+
+
 def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress: bool = True,
                 max_steps: int | None = None, windows: WindowSet | None = None) -> Path:
     """Train the VAE and the translation network; write the weights to ``out`` and ``out.json``.
@@ -349,13 +491,15 @@ def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress
         raise HCMInputError(f"{out}: expected a .pt output path")
     ckpt = out.with_suffix(".ckpt")
     ws = training_windows(config) if windows is None else windows
-    assert_train_only(ws)
+    assert_train_only(ws, config)
     dv = data_version(ws)
     n = len(ws)
     per_epoch = max(1, math.ceil(n / config.batch))
     total = per_epoch * config.epochs
 
     vae, trans = build_models(config)
+    if config.init:
+        _load_init(Path(config.init), vae, trans)
     opt_v = torch.optim.Adam(vae.parameters(), lr=config.lr)
     opt_t = torch.optim.Adam(trans.parameters(), lr=config.trans_lr)
     step, history = 0, []
@@ -398,7 +542,8 @@ def train_prior(config: TrainConfig, *, out: Path, resume: bool = True, progress
                 for g in opt_t.param_groups:
                     g["lr"] = lr_at(step, total, config.trans_lr, config.trans_lr * config.lr_final / max(config.lr, 1e-12),
                                     config.warmup)
-                loss, parts = vae_loss(vae, batch, config, kl_w=kl_weight_at(step, total, config),
+                vae_batch = augment_batch(batch, config, step)
+                loss, parts = vae_loss(vae, vae_batch, config, kl_w=kl_weight_at(step, total, config),
                                        generator=_stream(config.seed, 4, step))
                 optimizer_step(opt_v, loss, vae, config.grad_clip)
                 t_loss, _ = translation_loss(trans, batch)
@@ -443,7 +588,23 @@ def write_weights(out: Path, *, vae: MotionVAE, translation: torch.nn.Module, co
         "weights": out.name, "sha256": file_sha256(out), "format": WEIGHTS_FORMAT, "version": WEIGHTS_VERSION,
         "train_config": config.to_dict(), "data_version": data_version, "n_windows": n_windows,
         "steps": len(history), "train_seconds": round(seconds, 1),
+        **({"init_sha256": file_sha256(Path(config.init))} if config.init else {}),
         "final_losses_last50": {k: round(v, 6) for k, v in summary.items() if k != "step"},
         "torch": torch.__version__,
     })
     os.chmod(out.with_suffix(".json"), 0o644)
+
+
+def leave_one_clip_out(config: TrainConfig, ids: list[str]) -> list[tuple[str, TrainConfig]]:
+    """One training config per clip of ``ids`` (a user's folder of real motion, named in ``config.motions``):
+    the same run with that clip held out and every other clip of the folders admitted whatever its id's
+    split (``folders_all``), so the clip is tested on a model that never saw it and the rest of the
+    user's motion is learned from. Returns ``[(held-out id, config), …]`` in the order of ``ids``.
+
+    Raises:
+        HCMInputError: fewer than two clips, or a repeated id.
+    """
+    if len(ids) < 2 or len(set(ids)) != len(ids):
+        raise HCMInputError(f"leave-one-clip-out: expected at least two distinct clip ids, got {ids}")
+    held = sorted(config.held_out())
+    return [(i, replace(config, folders_all=True, hold_out=",".join(held + [i]))) for i in ids]

@@ -69,14 +69,26 @@ def _forward_diff(x: Tensor) -> Tensor:
     return torch.cat([d, d[:, -1:]], dim=1)
 
 
+def _per_window(rest_joints, like: Tensor) -> Tensor:
+    """Rest skeletons ``(N, 24, 3)`` on ``like``'s device and dtype from one ``(24, 3)`` or ``(N, 24, 3)``."""
+    rest = torch.as_tensor(rest_joints, dtype=like.dtype, device=like.device)
+    n = like.shape[0]
+    if rest.shape == (NUM_JOINTS, 3):
+        return rest.expand(n, NUM_JOINTS, 3)
+    if rest.shape != (n, NUM_JOINTS, 3):
+        raise ValueError(f"rest_joints: expected (24, 3) or ({n}, 24, 3), got {tuple(rest.shape)}")
+    return rest
+
+
 def _heading(root_orient: Tensor, rest_joints: Tensor) -> tuple[Tensor, Tensor]:
-    """Yaw ``(N, W)`` and heading rotations ``(N, W, 3, 3)`` of the root, relative to the rest facing
-    (left hip − right hip, × up: as ``data.rest_axes``, computed on the tensors' device)."""
-    rest = torch.as_tensor(rest_joints, dtype=root_orient.dtype, device=root_orient.device)
-    left = rest[1, :2] - rest[2, :2]
-    left = left / torch.linalg.norm(left)
-    forward = torch.stack([left[1], -left[0], torch.zeros_like(left[0])])  # left × up
-    yaw = heading_yaw(root_orient, rest_forward=forward)
+    """Yaw ``(N, W)`` and heading rotations ``(N, W, 3, 3)`` of the root, relative to each window's rest
+    facing (left hip − right hip, × up: as ``data.rest_axes``, computed on the tensors' device);
+    ``rest_joints`` ``(24, 3)`` or one per window ``(N, 24, 3)``."""
+    rest = _per_window(rest_joints, root_orient)
+    left = rest[:, 1, :2] - rest[:, 2, :2]
+    left = left / torch.linalg.norm(left, dim=-1, keepdim=True)
+    forward = torch.stack([left[:, 1], -left[:, 0], torch.zeros_like(left[:, 0])], dim=-1)  # left × up
+    yaw = heading_yaw(root_orient, rest_forward=forward[:, None])
     return yaw, rot_z(yaw)
 
 
@@ -97,13 +109,14 @@ def local_motion_features(root_orient: Tensor, local_rot: Tensor, rest_joints: T
     Args:
         root_orient: ``(N, W, 3, 3)`` root orientations (any heading; the features do not depend on it).
         local_rot: ``(N, W, 23, 3, 3)`` local joint rotations.
-        rest_joints: ``(24, 3)`` rest skeleton for the joint positions.
+        rest_joints: ``(24, 3)`` rest skeleton for the joint positions, or one per window ``(N, 24, 3)``
+            (each body's own: the network then reads its size from the joints).
         fps: frame rate, for velocities in m/s and rad/s.
 
     Invariant to a rotation of the whole motion about +Z (all features are in the heading frame).
     """
     _check(root_orient, local_rot)
-    rest = torch.as_tensor(rest_joints, dtype=root_orient.dtype, device=root_orient.device)
+    rest = _per_window(rest_joints, root_orient)
     N, W = root_orient.shape[:2]
     yaw, H = _heading(root_orient, rest)
     Ht = H.transpose(-1, -2)
@@ -113,7 +126,7 @@ def local_motion_features(root_orient: Tensor, local_rot: Tensor, rest_joints: T
     w_root = (Ht @ w_root[..., None])[..., 0] * fps
     w_local = rotation_vee(local_rot.transpose(-1, -2) @ _next(local_rot)) * fps
     # Joints relative to the pelvis in the heading frame (pelvis at the origin).
-    joints, _ = forward_kinematics(rest, tilt, local_rot, -rest[0].expand(N, W, 3))
+    joints, _ = forward_kinematics(rest[:, None], tilt, local_rot, -rest[:, None, 0].expand(N, W, 3))
     rel = joints[:, :, 1:]
     # Velocity of those joints relative to the pelvis, in the heading frame of frame t:
     # H_t^T (H_{t+1} rel_{t+1} - H_t rel_t) = R_z(yaw_{t+1} - yaw_t) rel_{t+1} - rel_t.
@@ -209,7 +222,8 @@ def translate(net: TranslationNet, root_orient: Tensor, local_rot: Tensor, rest_
     """The root trajectory the network gives the local motion (batched, differentiable).
 
     Args:
-        root_orient: ``(N, W, 3, 3)``; local_rot: ``(N, W, 23, 3, 3)``; rest_joints: ``(24, 3)``.
+        root_orient: ``(N, W, 3, 3)``; local_rot: ``(N, W, 23, 3, 3)``; rest_joints: ``(24, 3)``, or
+            ``(N, 24, 3)``: each window's body.
         start: ``(N, 3)`` root translation of frame 0; default ``(-rest0_x, -rest0_y, height[0])``,
             i.e. the first pelvis at x = y = 0 as in the canonical windows.
         features: :func:`local_motion_features` of this motion when already computed (a trainer
@@ -219,13 +233,13 @@ def translate(net: TranslationNet, root_orient: Tensor, local_rot: Tensor, rest_
         ``velocity (N, W, 3)`` world (z-up) m/frame, ``height (N, W)``, ``contacts (N, W, 8)``
         probabilities and ``transl (N, W, 3)``: xy = start + exclusive cumsum of the velocity, z = height.
     """
-    rest = torch.as_tensor(rest_joints, dtype=root_orient.dtype, device=root_orient.device)
+    rest = _per_window(rest_joints, root_orient)
     feats = local_motion_features(root_orient, local_rot, rest) if features is None else features
     v_head, height, logits = net(feats)
     _, H = _heading(root_orient, rest)
     velocity = (H @ v_head[..., None])[..., 0]
     if start is None:
-        start_xy = (-rest[0, :2]).expand(root_orient.shape[0], 2)
+        start_xy = -rest[:, 0, :2]
     else:
         if start.shape != (root_orient.shape[0], 3):
             raise ValueError(f"start: expected ({root_orient.shape[0]}, 3), got {tuple(start.shape)}")
@@ -237,7 +251,7 @@ def translate(net: TranslationNet, root_orient: Tensor, local_rot: Tensor, rest_
 
 def _targets(windows: WindowSet) -> tuple[Tensor, Tensor]:
     """Ground-truth velocity in each frame's heading frame ``(N, W, 3)`` (m/frame) and height ``(N, W)``."""
-    _, H = _heading(windows.root_orient, windows.rest_joints)
+    _, H = _heading(windows.root_orient, windows.bodies())
     v = _forward_diff(windows.transl)
     return (H.transpose(-1, -2) @ v[..., None])[..., 0], windows.transl[..., 2]
 
@@ -250,10 +264,10 @@ def translation_loss(net: TranslationNet, windows: WindowSet, *,
     ``features``: the windows' :func:`local_motion_features`, when cached. Returns the scalar loss and
     its parts as floats (``velocity``, ``height``, ``contact``, ``traj``).
     """
-    out = translate(net, windows.root_orient, windows.local_rot, windows.rest_joints, start=windows.transl[:, 0],
+    out = translate(net, windows.root_orient, windows.local_rot, windows.bodies(), start=windows.transl[:, 0],
                     features=features)
     v_gt, h_gt = _targets(windows)
-    _, H = _heading(windows.root_orient, windows.rest_joints)
+    _, H = _heading(windows.root_orient, windows.bodies())
     v_head = (H.transpose(-1, -2) @ out["velocity"][..., None])[..., 0]
     parts = {
         "velocity": (v_head - v_gt).abs().mean() * FPS,
@@ -295,7 +309,7 @@ def translation_metrics(net: TranslationNet, windows: WindowSet, *, batch: int =
         with torch.no_grad():  # evaluation: no graph, and no float() of a tensor that requires grad
             for i in range(0, len(windows), batch):
                 w = windows.subset(slice(i, i + batch))
-                out = translate(net, w.root_orient, w.local_rot, w.rest_joints, start=w.transl[:, 0])
+                out = translate(net, w.root_orient, w.local_rot, w.bodies(), start=w.transl[:, 0])
                 share, ratio = root_drift(out["transl"][..., :2], w.transl)
                 shares.append(share)
                 ratios.append(ratio)
