@@ -31,6 +31,10 @@ def ate_share(slam, seq) -> tuple[float, float]:
     return float(ate(slam.t_wc[reg], C_gt[reg], with_scale=True).mean()) / 1000.0, path_length(C_gt)
 
 
+#: A camera path shorter than this (m) has no length to share the error by (a pan, a static camera).
+MIN_PATH = 0.05
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path)
@@ -75,20 +79,23 @@ def main() -> None:
                     continue
                 obs = read_observations(obs_root / f"run{k}" / name, n_frames=seq.n_frames)
                 ate, path = ate_share(obs.slam, seq)
-                shares.append(ate / path)
+                shares.append(ate / path if path >= MIN_PATH else float("nan"))
                 regs.append(int(obs.slam.registered.sum()))
                 secs.append([meta["seconds"][s] for s in ("features", "matching", "mapping")])
             if not shares:
                 print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — |")
                 continue
-            medians.append(float(np.median(shares)))
             sec = np.median(secs, axis=0)
+            if path >= MIN_PATH:
+                medians.append(float(np.median(shares)))
+                err = f"{min(shares):.1%}, {np.median(shares):.1%}, {max(shares):.1%}"
+            else:  # a pan or a static camera: no path to divide by, and no spread to fit a scale on
+                err = "— (no path)"
             print(f"| {name} | {heuristic} | {seq.n_frames} | {path:.2f} | {len(shares)} of {args.repeats} | {min(regs)} "
-                  f"| {min(shares):.1%}, {np.median(shares):.1%}, {max(shares):.1%} "
-                  f"| {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+                  f"| {err} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
         if medians:
             print(f"\nmedian of the per-sequence median ATE / path: {np.median(medians):.1%} over the {len(medians)} of "
-                  f"{len(names)} sequences COLMAP built a model of")
+                  f"{len(names)} sequences COLMAP built a model of whose camera travels {MIN_PATH} m or more")
 
 
 if __name__ == "__main__":

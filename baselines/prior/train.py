@@ -349,7 +349,7 @@ def vae_loss(vae: MotionVAE, batch: WindowSet, config: TrainConfig, *, kl_w: flo
         if real is None:
             return x.mean()
         m = real.reshape(real.shape + (1,) * (x.ndim - 2)).to(x.dtype)
-        return (x * m).sum() / (m.sum() * (x.numel() // m.numel()))
+        return (x * m).sum() / (m.sum().clamp_min(1.0) * (x.numel() // m.numel()))
 
     rot_root = mean(geodesic(dec["root_orient"], root_gt))
     rot_local = mean(geodesic(dec["local_rot"], local_gt))
