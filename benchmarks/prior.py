@@ -49,12 +49,6 @@ def decoder_step_ms(prior, *, steps: int = 15, n_windows: int = 9) -> float:
     return 1000.0 * statistics.median(times)
 
 
-def concat(windows):
-    from baselines.prior.data import concat_windows
-
-    return concat_windows(windows)
-
-
 def first_frames(motion, n: int):
     """The first ``n`` frames of a 30 fps motion (a short clip, as a person seen for ``n / 30`` s)."""
     from dataclasses import replace
@@ -79,7 +73,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     from baselines.prior.api import MotionPrior
-    from baselines.prior.data import builtin_motions, folder_motions, motion_windows
+    from baselines.prior.data import builtin_motions, concat_windows, folder_motions, motion_windows
     from baselines.prior.evaluate import (
         data_stats,
         evaluation_windows,
@@ -126,20 +120,20 @@ def main() -> None:
         print(f"| round trip, CMU {m.id} ({m.n_frames} frames, {len(w)} windows) (mm) | "
               f"{roundtrip_mpjpe(prior, w).mean():.1f} | report (<= 50) |")
     if cmu:
-        all_cmu = concat(cmu_ws)
+        all_cmu = concat_windows(cmu_ws)
         print(f"| round trip, CMU 02 all windows (mm) | {roundtrip_mpjpe(prior, all_cmu).mean():.1f} | <= 50 |")
     for m in cmu_short:
         print(f"| round trip, CMU {m.id} ({m.n_frames} frames: one padded window) (mm) | "
               f"{roundtrip_mpjpe(prior, evaluation_windows(m, rest_joints=rest)).mean():.1f} | report |")
     # A person seen for one to three seconds: the first n frames of each clip, one padded window each.
     for n in (30, 60, 92):
-        proc = concat([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in test_motions])
+        proc = concat_windows([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in test_motions])
         real = [m for m in cmu_all if m.n_frames >= n]
         line = f"| round trip, clips of {n} frames (mm): procedural test ({len(proc)} clips)"
         vals = f"{roundtrip_mpjpe(prior, proc).mean():.1f}"
         if real:
             line += f" / CMU 02 ({len(real)} clips)"
-            vals += f" / {roundtrip_mpjpe(prior, concat([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in real])).mean():.1f}"
+            vals += f" / {roundtrip_mpjpe(prior, concat_windows([evaluation_windows(first_frames(m, n), rest_joints=rest) for m in real])).mean():.1f}"
         print(f"{line} | {vals} | report |")
     print(f"| latent fit, {args.fit_steps} Adam steps, {len(fit_ws)} test windows (mm; from {fit0.mean():.1f}) | "
           f"{fit.mean():.1f} | <= 15 |")
@@ -173,7 +167,7 @@ def main() -> None:
                     for x in m.parameters())
         steps = p.record.get("steps", "?")
         r_test = roundtrip_mpjpe(p, test_ws).mean()
-        r_cmu = roundtrip_mpjpe(p, concat(cmu_ws)).mean() if cmu else float("nan")
+        r_cmu = roundtrip_mpjpe(p, concat_windows(cmu_ws)).mean() if cmu else float("nan")
         print(f"| {name} | {c['blocks']} x {c['width']} | {c['latent']} | {n_dec / 1e6:.2f} M | {steps} | "
               f"{r_test:.1f} | {r_cmu:.1f} | {decoder_step_ms(p):.0f} |")
 

@@ -59,6 +59,7 @@ def test_mirror_joint_table_swaps_sides():
 
 def test_mirror_reflects_the_joints_and_is_an_involution(rest, clips):
     sym = _symmetric(rest)
+    assert np.abs(sym - rest).max() < 1e-5  # Anny's mid skeleton is symmetric about x = 0 (2.3e-6 m measured)
     m = clips[0]
     mm = A.mirror_motion(m)
     joints, mirrored = _fk(sym, m), _fk(sym, mm)
@@ -115,7 +116,9 @@ def test_kinematic_augment_keeps_bones_and_limits(rest, clips):
     ws = motion_windows(clips, rest_joints=rest, stride=64)
     g = torch.Generator().manual_seed(1)
     aug = A.kinematic_augment(ws, still_deg=25.0, root_tilt_deg=10.0, share=1.0, band_hz=1.0, generator=g)
-    assert torch.allclose(A.bone_lengths(aug.joints), A.bone_lengths(ws.joints), atol=1e-5)
+    from test_body_anny import bone_lengths
+
+    assert np.allclose(bone_lengths(aug.joints.double().numpy()), bone_lengths(ws.joints.double().numpy()), atol=1e-5)
     assert torch.equal(aug.transl, ws.transl) and torch.equal(aug.contacts, ws.contacts)
     idx = [HCM24_JOINT_NAMES.index(j) - 1 for j in A.STILL_JOINTS]
     moved = torch.rad2deg(geodesic_angle(aug.local_rot[:, :, idx], ws.local_rot[:, :, idx]))  # (N, W, 9)
