@@ -39,9 +39,10 @@ def test_evaluate_prints_rows_and_the_mean_line_last(test_clip, capsys):
     row = lines[1].split()
     assert row[0] == str(test_clip) and row[1] == "150"
     rt, fit = float(row[2]), float(row[3])
-    # Measured at this commit (CPU): round trip 8.0 mm, fit 7.0 mm (3 Adam steps from mu gain 1.0 mm).
-    # Bounds: the round trip within ±1 mm, and the fit at least 0.5 mm better than it.
-    assert 7.0 < rt < 9.0 and 6.0 < fit <= rt - 0.5, (rt, fit)
+    # Measured with the shipped weights of issue 13 (CPU): round trip 5.9 mm, fit 5.5 mm (3 Adam steps from
+    # mu gain 0.4 mm; the weights before gained 1.0 mm from 8.0). Bounds: the round trip within ±1 mm, and the
+    # fit at least 0.2 mm better than it (the print rounds to 0.1 mm).
+    assert 4.9 < rt < 6.9 and 4.5 < fit <= rt - 0.2, (rt, fit)
 
 
 @pytest.mark.parametrize("argv, needle", [

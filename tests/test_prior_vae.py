@@ -19,12 +19,12 @@ from baselines.prior.vae import (
 from hcm.errors import FormatError, HCMInputError
 from hcm.torch_geometry import axis_angle_to_matrix
 
-# Round-trip MPJPE (mm) of the shipped weights on one held-out procedural test clip: measured 6.195 mm at
-# this commit (CPU), held to 5.5-7.0 mm (about ±12%), so that a change of the weights, the windows or the
-# decoding moves it out. The issue's target was 25 mm; docs/prior.md reports benchmarks/prior.py: 13.4 mm
-# mean and 20.6 mm p90 over 72 test windows; the 2100-step weights shipped before were at 60 mm, an
-# untrained decoder ~400 mm.
-SHIPPED_ROUNDTRIP_MM = (5.5, 7.0)
+# Round-trip MPJPE (mm) of the shipped weights on one held-out procedural test clip: measured 5.7 mm with the
+# weights of issue 13 (CPU; 6.2 mm with the weights before them), held to 5.0-6.4 mm (about ±12%), so that a
+# change of the weights, the windows or the decoding moves it out. The target is 25 mm; docs/prior.md reports
+# benchmarks/prior.py: 9.7 mm mean over the test windows; the 2100-step weights shipped first were at 60 mm,
+# an untrained decoder ~400 mm.
+SHIPPED_ROUNDTRIP_MM = (5.0, 6.4)
 
 
 def _windows(n: int = 3, w: int = 128, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
