@@ -62,6 +62,17 @@ def test_local_contrast_brings_a_faint_texture_to_full_contrast():
         local_contrast(np.stack([texture, texture]), sigma_px=8.0)
 
 
+def test_a_model_of_few_frames_is_no_model():
+    from baselines.perception.slam_colmap import ColmapFailed, ColmapOptions, check_model_share
+
+    share = ColmapOptions().min_model_share
+    check_model_share(20, 40, share, where="seq")  # half the frames: a camera path
+    with pytest.raises(ColmapFailed, match=r"no model of the 40 frames in seq: its largest registers 3, under the 50%"):
+        check_model_share(3, 40, share, where="seq")  # the 40-frame pan of docs/perception.md
+    with pytest.raises(ColmapFailed, match=r"no model of the 40 frames in seq \(no parallax"):
+        check_model_share(0, 40, share, where="seq")
+
+
 def test_fill_unregistered_interpolates_and_holds():
     T = 7
     R = axis_angle_to_matrix(np.stack([np.zeros(T), np.zeros(T), np.linspace(0, 0.6, T)], -1))

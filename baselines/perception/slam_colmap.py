@@ -77,6 +77,10 @@ class ColmapOptions:
     #: this share of the frames, at most ``mapping_attempts`` times; the best model is kept.
     min_registered_share: float = 0.9
     mapping_attempts: int = 3
+    #: The best model must register at least this share of the frames to be the sequence's camera path;
+    #: otherwise the sequence has no SLAM (:class:`ColmapFailed`). A panning camera's 3-frame model of
+    #: 40 frames would leave 37 poses held from those 3, a camera that is not one.
+    min_model_share: float = 0.5
     num_threads: int = -1
     seed: int = 0
 
@@ -157,6 +161,17 @@ def fill_unregistered(R_wc: np.ndarray, C: np.ndarray, registered: np.ndarray) -
     for k in range(3):
         C_out[missing, k] = np.interp(t[missing], reg, C[reg, k])
     return R_out, C_out
+
+
+def check_model_share(n_registered: int, n_frames: int, min_share: float, *, where: Path | str) -> None:
+    """Raise :class:`ColmapFailed` unless COLMAP's best model (``n_registered`` of ``n_frames`` frames)
+    registers at least ``min_share`` of the frames; 0 registered is "no model"."""
+    why = "no parallax, as with a panning or static camera, or too little texture"
+    if n_registered == 0:
+        raise ColmapFailed(f"COLMAP built no model of the {n_frames} frames in {where} ({why})")
+    if n_registered < min_share * n_frames:
+        raise ColmapFailed(f"COLMAP built no model of the {n_frames} frames in {where}: its largest registers "
+                           f"{n_registered}, under the {100 * min_share:.0f}% a camera path needs ({why})")
 
 
 def _import_pycolmap():
@@ -281,9 +296,8 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
     report = {"tool": f"pycolmap {pycolmap.__version__}", "options": options.to_dict(), "constant_intrinsics": constant_K,
               "models": tries[-1], "mapping_attempts": tries,
               "seconds": {k: round(v, 2) for k, v in timings.items()}}
-    if best is None:
-        raise ColmapFailed(f"COLMAP built no model of the {T} frames in {Path(rgb_paths[0]).parent} "
-                           "(no parallax, as with a panning or static camera, or too little texture)")
+    check_model_share(0 if best is None else int(best.num_reg_images()), T, options.min_model_share,
+                      where=Path(rgb_paths[0]).parent)
     slam = _slam_from_reconstruction(best, T)
     report["registered"] = int(slam.registered.sum())
     report["points"] = len(slam.points)
