@@ -374,6 +374,22 @@ def _usd_body_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> f
 
             hair = posed_hair(style, body, p.phenotype, out.bone_poses)
             meshes.append(("Hair", hair.vertices, f"the person's {style} hair bound to its skeleton"))
+        look = _look(seq, p.index)
+        if look.get("garment") is True:  # --garments: the skirt or shorts, skinned as the generator skins them
+            from generator.garments import MODELLED_KINDS, posed_garment
+            from generator.looks import Look
+
+            kind = look.get("lower_kind")
+            if kind not in MODELLED_KINDS:
+                raise FormatError(path.parent / "meta.json", f"people[{p.index}].look.lower_kind",
+                                  f"one of {', '.join(MODELLED_KINDS)} (the look has a garment mesh)", repr(kind))
+            try:
+                parsed = Look.from_dict(look)
+            except FormatError as e:
+                raise FormatError(path.parent / "meta.json", f"people[{p.index}].look.{e.key}", e.expected,
+                                  e.got) from None
+            garment = posed_garment(parsed, body, p.phenotype, out.bone_poses)
+            meshes.append(("Garment", garment.vertices, f"the person's {kind} bound to its skeleton"))
         for mesh, verts, expected in meshes:
             where = prim_path if mesh == "Mesh" else f"{prim_path}/{mesh}"
             for v, t in zip(verts, ts):
@@ -387,12 +403,17 @@ def _usd_body_error(path: Path, stage, seq: SequenceGT, frames: np.ndarray) -> f
     return err
 
 
-def _hair_style(seq: SequenceGT, index: int) -> str:
-    """Person ``index``'s hair style as meta.json records it (``none`` where there is none)."""
+def _look(seq: SequenceGT, index: int) -> dict:
+    """Person ``index``'s look as meta.json records it (empty where there is none)."""
     people = seq.meta.get("people")
     look = people[index].get("look") if isinstance(people, list) and index < len(people) and isinstance(
         people[index], dict) else None
-    return look.get("hair_style", "none") if isinstance(look, dict) else "none"
+    return look if isinstance(look, dict) else {}
+
+
+def _hair_style(seq: SequenceGT, index: int) -> str:
+    """Person ``index``'s hair style as meta.json records it (``none`` where there is none)."""
+    return _look(seq, index).get("hair_style", "none")
 
 
 def _spec_scene(seq_dir: Path):

@@ -89,6 +89,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--hair", action="store_true",
                     help="hair meshes over the painted hair (styles none, short, medium, ponytail drawn per person; "
                          "they are in the masks: a person's mask covers their hair)")
+    ap.add_argument("--garments", action="store_true",
+                    help="skirts and shorts as meshes over their painting where a look wears one (skinned to the "
+                         "body; in the person's mask like the body)")
     ap.add_argument("--motions", default="builtin", help="builtin (procedural library) or a folder of motion .npz")
     ap.add_argument("--workers", type=int, default=1, help="Blender processes at once (default 1)")
     ap.add_argument("--shard", default="0/1", help="K/N: make only sequences with index %% N == K (default 0/1)")
@@ -129,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
                                  camera=args.camera, people=_range(args.people), motions=args.motions,
                                  scenes=tuple(s.strip() for s in args.scenes.split(",") if s.strip()),
                                  quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
-                                 hair=args.hair)
+                                 hair=args.hair, garments=args.garments)
         return generate_dataset(config, Path(args.out), n=args.n, options=opts)
     except HCMInputError as e:
         print(f"hcm-generate: {e}", file=sys.stderr)

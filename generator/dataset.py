@@ -344,13 +344,14 @@ def spec_config(spec, *, quality: str, options: GenerateOptions) -> dict:
     """The generator config of a dataset that holds just ``spec``'s sequence, as ``index.json`` records
     one: its seed, size, rate and body model, its camera heuristic, its number of people, its scene
     family (or user scene file), its motions (``builtin``, or ``from spec`` where it names motion files)
-    and ``hair`` where a person of it has a hair style."""
+    and ``hair`` (``garments``) where a person of it has a hair style (a modelled garment)."""
     scene = spec.scene if isinstance(spec.scene, dict) else {}
     builtin = all(p.motion_source.get("kind") != "file" for p in spec.people)
     hair = any(p.look.hair_style != "none" for p in spec.people)  # a spec of a --hair dataset
+    garments = any(p.look.garment for p in spec.people)  # of a --garments dataset
     return GeneratorConfig(seed=spec.dataset_seed, n_frames=spec.n_frames, fps=spec.fps, width=spec.width,
                            height=spec.height, quality=quality, samples=options.samples, denoise=options.denoise,
-                           body_model=spec.body_model, hair=hair).to_dict() | {
+                           body_model=spec.body_model, hair=hair, garments=garments).to_dict() | {
         "camera": spec.camera.get("heuristic", "random") if isinstance(spec.camera, dict) else "random",
         "people": [len(spec.people), len(spec.people)],
         "scenes": [scene.get("path") or scene.get("family") or "?"],

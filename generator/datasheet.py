@@ -79,7 +79,8 @@ def datasheet_text(out: Path, config, metas: list[dict]) -> str:
         "Body meshes: Anny (Apache-2.0 code, CC0 MakeHuman assets). Scenes, textures and motions: procedural, "
         "made by hcm-bench. No real person appears in the data.", "",
         "## Known limitations",
-        "Synthetic appearance (procedural textures, simple garments painted on the skin, no hair geometry); "
+        "Synthetic appearance (procedural textures, garments painted on the skin, skirts and shorts as meshes "
+        "only with --garments, hair as meshes only with --hair, no cloth simulation); "
         "procedural motions are less varied than captured ones; preview renders use Blender's Workbench "
         "engine (no cast shadows).", "",
         "![contact sheet](contact_sheet.png)", "",

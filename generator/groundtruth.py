@@ -11,7 +11,7 @@ Definitions (docs/groundtruth.md):
   arm or torso (the surface is further in front) is *not* visible: self-occlusion counts;
 - ``bbox``: box of the person's mask pixels, xyxy in pixel-edge coordinates (``xmin - 0.5 …
   xmax + 0.5``); all zeros when no pixel is visible;
-- ``bbox_full``: box of the projected mesh vertices, hair included (camera depth > 0), clipped to the image
+- ``bbox_full``: box of the projected mesh vertices, hair and modelled garments included (camera depth > 0), clipped to the image
   (``-0.5 … W - 0.5``); all zeros when the body is entirely outside;
 - ``visible_fraction``: mask pixels / pixels of the person rendered alone (the renderer's solo pass);
   0 when the person covers no pixel even alone;
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from generator.garments import PosedGarment
 from generator.hair import PosedHair
 from hcm.conventions import FOOT_JOINTS
 from hcm.geometry import project_points
@@ -119,12 +120,20 @@ class BodyTrack:
     bone_poses: np.ndarray | None = None
     #: the hair mesh over the sequence (``--hair``, generator/hair.py), part of the person's mask and box
     hair: PosedHair | None = None
+    #: the modelled lower garment (``--garments``, generator/garments.py), part of the mask and box too
+    garment: PosedGarment | None = None
+
+    def attachments(self) -> list[PosedHair | PosedGarment]:
+        """The meshes worn over the body, in the order their vertices follow the body's: hair, garment."""
+        return [a for a in (self.hair, self.garment) if a is not None]
 
     def outline_vertices(self) -> np.ndarray:
-        """``(T, V [+ V_hair], 3)``: the body's vertices and its hair's, all that the person's mask covers."""
-        if self.hair is None:
+        """``(T, V [+ V_hair] [+ V_garment], 3)``: the body's vertices and what it wears, all that the
+        person's mask covers."""
+        worn = self.attachments()
+        if not worn:
             return self.vertices
-        return np.concatenate([self.vertices, self.hair.vertices], axis=1)
+        return np.concatenate([self.vertices] + [a.vertices for a in worn], axis=1)
 
 
 class FrameLabeler:

@@ -81,6 +81,8 @@ class Look:
         seed: seed of the printed pattern's noise.
         hair_style: one of :data:`generator.hair.HAIR_STYLES`: the hair mesh over the painted hair
             (``none``: painted only; only ``hcm-generate --hair`` gives others, generator/hair.py).
+        garment: the lower garment is also a mesh over its painting (a skirt or shorts; only
+            ``hcm-generate --garments`` sets it, generator/garments.py).
     """
 
     skin: Color
@@ -96,6 +98,7 @@ class Look:
     shoes: Color
     seed: int
     hair_style: str = "none"
+    garment: bool = False
 
     def __post_init__(self) -> None:
         from generator.hair import HAIR_STYLES
@@ -104,6 +107,8 @@ class Look:
                              ("lower_pattern", LOWER_PATTERNS), ("hair_style", HAIR_STYLES)):
             if getattr(self, key) not in allowed:
                 raise FormatError("look", key, f"one of {allowed}", repr(getattr(self, key)))
+        if not isinstance(self.garment, bool):
+            raise FormatError("look", "garment", "true or false", repr(self.garment))
         for key in ("skin", "hair", "shirt_color", "shirt_accent", "lower_color", "lower_accent", "shoes"):
             c = getattr(self, key)
             try:
@@ -120,7 +125,8 @@ class Look:
                 "sleeve": self.sleeve, "lower_kind": self.lower_kind, "lower_color": list(self.lower_color),
                 "lower_accent": list(self.lower_accent), "lower_pattern": self.lower_pattern,
                 "shoes": list(self.shoes), "seed": int(self.seed)} | (
-                    {} if self.hair_style == "none" else {"hair_style": self.hair_style})
+                    {} if self.hair_style == "none" else {"hair_style": self.hair_style}) | (
+                    {"garment": True} if self.garment else {})
 
     @classmethod
     def from_dict(cls, d: dict) -> Look:
@@ -134,7 +140,7 @@ class Look:
         if isinstance(d["seed"], bool) or not isinstance(d["seed"], int):
             raise FormatError("look", "seed", "an integer", repr(d["seed"]))
         return cls(*(tuple(d[k]) if isinstance(d[k], list) else d[k] for k in keys[:-1]), int(d["seed"]),
-                   d.get("hair_style", "none"))
+                   d.get("hair_style", "none"), d.get("garment", False))
 
 
 def sample_look(rng: np.random.Generator) -> Look:
@@ -318,11 +324,15 @@ def _zone_layout(model, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return zone, pos, fabric, hair
 
 
+def lower_garment_zones(lower_kind: str) -> set[str]:
+    """The zones (:data:`ZONES`) a lower garment of ``lower_kind`` (:data:`LOWER_KINDS`) covers."""
+    return {"hips", "thigh_top"} | {"shorts": set(), "skirt": {"thigh_mid"},
+                                    "trousers": {"thigh_mid", "thigh_low", "shin"}}[lower_kind]
+
+
 def _covered_zones(look: Look) -> tuple[set[str], set[str]]:
     shirt = {"torso", "upper_arm_top"} | ({"upper_arm_low", "forearm"} if look.sleeve == "long" else set())
-    lower = {"hips", "thigh_top"} | {"shorts": set(), "skirt": {"thigh_mid"},
-                                    "trousers": {"thigh_mid", "thigh_low", "shin"}}[look.lower_kind]
-    return shirt, lower
+    return shirt, lower_garment_zones(look.lower_kind)
 
 
 _ARM_ZONES = tuple(ZONES.index(z) for z in ("upper_arm_top", "upper_arm_low", "forearm"))

@@ -26,6 +26,7 @@ import numpy as np
 
 from generator.scenes import Lighting
 from generator.groundtruth import BodyTrack, FrameLabeler, ground_truth_from_labels, terrain_contacts
+from generator.garments import posed_garment
 from generator.hair import posed_hair
 from generator.scenes.static import static_scene
 from generator.spec import SequenceContent, SequenceSpec, realize, write_spec
@@ -65,8 +66,9 @@ def body_tracks(content: SequenceContent) -> list[BodyTrack]:
         contacts = terrain_contacts(fw.joints, content.spec.fps, body.rest_joints(p.phenotype),
                                     float(body.rest_sole_z(p.phenotype)), content.scene.terrain_height)
         hair = posed_hair(p.spec.look.hair_style, body, p.phenotype, fw.bone_poses)
+        garment = posed_garment(p.spec.look, body, p.phenotype, fw.bone_poses)
         out.append(BodyTrack(p.phenotype, p.global_orient, p.body_pose, p.transl, fw.joints, fw.coco17,
-                             fw.vertices.astype(np.float32), contacts, fw.bone_poses, hair))
+                             fw.vertices.astype(np.float32), contacts, fw.bone_poses, hair, garment))
     return out
 
 
@@ -105,9 +107,11 @@ def build_render_job(content: SequenceContent, bodies: list[BodyTrack], *, quali
         key = f"person_{i}"
         textures[key] = paint_body_texture(p.spec.look, model, size=BODY_TEXTURE_SIZE)
         faces, vertices, corners = model.faces, b.vertices, uv
-        if b.hair is not None:  # one mesh a person: the hair is theirs in every pass, its UVs on their texture
-            faces = np.vstack([faces, b.hair.mesh.faces + b.vertices.shape[1]])
-            vertices, corners = b.outline_vertices(), np.concatenate([uv, b.hair.mesh.uv])
+        worn = b.attachments()
+        if worn:  # one mesh a person: hair and garments are theirs in every pass, their UVs on their texture
+            offsets = np.cumsum([b.vertices.shape[1]] + [a.vertices.shape[1] for a in worn])
+            faces = np.vstack([faces] + [a.mesh.faces + o for a, o in zip(worn, offsets)])
+            vertices, corners = b.outline_vertices(), np.concatenate([uv] + [a.mesh.uv for a in worn])
         meshes.append(RenderMesh(key, faces, vertices, color=tuple(p.spec.look.skin),
                                  instance_id=i + 1, uv=corners, texture=key))
     cam = content.camera
@@ -233,7 +237,7 @@ def write_usd(path: Path, job, bodies: list[BodyTrack], *, body_model: str, fps:
                 outline = b.outline_vertices()
                 extent = np.stack([outline.min(axis=1), outline.max(axis=1)], axis=1)
                 skinned.append(UsdSkinnedBody(m.name, rig, b.bone_poses, np.asarray(m.color, dtype=np.float64),
-                                              extent, b.hair))
+                                              extent, b.hair, b.garment))
                 continue
         kind = ("person" if m.instance_id > 0 else
                 "terrain" if m.name == "terrain" or m.name.startswith("ground_") else "obstacle")

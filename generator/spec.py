@@ -31,6 +31,7 @@ import numpy as np
 from generator.cameras import (
     CAMERA_CHOICES, HEURISTICS, CameraPlacementError, Subject, camera_from_dict, camera_to_dict, sample_camera,
 )
+from generator.garments import MODELLED_KINDS
 from generator.hair import hair_style_for
 from generator.looks import Look, sample_look
 from generator.placement import PlacementError, ProceduralMotions, place_motion, place_people
@@ -114,6 +115,8 @@ class GeneratorConfig:
     body_model: str = "anny"
     #: Hair meshes (``--hair``, generator/hair.py): each person's style drawn from its look's seed.
     hair: bool = False
+    #: Skirts and shorts as meshes (``--garments``, generator/garments.py) where a look wears one.
+    garments: bool = False
 
     def __post_init__(self) -> None:
         def bad(key: str, expected: str) -> HCMInputError:
@@ -147,6 +150,8 @@ class GeneratorConfig:
             raise bad("body_model", "one of " + ", ".join(BODY_MODELS))
         if not isinstance(self.hair, bool):
             raise bad("hair", "true or false")
+        if not isinstance(self.garments, bool):
+            raise bad("garments", "true or false")
         if self.motions != "builtin" and not Path(self.motions).is_dir():
             raise HCMInputError(f"--motions: expected 'builtin' or a folder of motion .npz files, got {self.motions!r}")
 
@@ -157,11 +162,12 @@ class GeneratorConfig:
         return d
 
     def to_dict(self) -> dict[str, Any]:
-        """What ``index.json`` records: every field, but ``hair`` only when on (so a dataset made without
-        ``--hair`` keeps the generator block, and with it its ledger identity, of before the option)."""
+        """What ``index.json`` records: every field, but ``hair`` and ``garments`` only when on (so a dataset
+        made without them keeps the generator block, and with it its ledger identity, of before the options)."""
         d = self.all_fields()
-        if not self.hair:
-            del d["hair"]
+        for key in ("hair", "garments"):
+            if not d[key]:
+                del d[key]
         return d
 
     @classmethod
@@ -191,7 +197,7 @@ class GeneratorConfig:
 
 
 CONTENT_FIELDS = ("seed", "n_frames", "fps", "width", "height", "camera", "people", "motions", "scenes", "body_model",
-                  "hair")
+                  "hair", "garments")
 
 
 # --------------------------------------------------------------------------------------------- spec
@@ -394,6 +400,8 @@ def _draw(config: GeneratorConfig, seed: int, attempt: int, source, index: int) 
     looks = [sample_look(rng) for _ in placement.people]
     if config.hair:  # from each look's seed: no other draw moves
         looks = [replace(look, hair_style=hair_style_for(look.seed)) for look in looks]
+    if config.garments:  # no draw: the look's own lower garment, where it is one that is modelled
+        looks = [replace(look, garment=look.lower_kind in MODELLED_KINDS) for look in looks]
     people = [PersonSpec(p.motion_id, p.motion_source, p.yaw, p.pivot, p.offset, p.phenotype, look)
               for p, look in zip(placement.people, looks)]
     joints = tuple(body.joints(np.asarray(p.phenotype), p.global_orient, p.body_pose, p.transl)

@@ -48,7 +48,8 @@ class UsdSkinnedBody:
     """One person as a UsdSkel body: the ``rig`` (:class:`hcm.body.rig.BodyRig`) posed by
     ``bone_poses (T, J, 4, 4)`` (world, column-vector), ``color (3,)`` linear RGB. ``extent (T, 2, 3)``,
     the posed mesh's min and max corner per frame, is written as the body's bounds. ``hair``
-    (:class:`generator.hair.PosedHair`, or None) becomes a second mesh bound rigidly to its bone."""
+    (:class:`generator.hair.PosedHair`, or None) becomes a second mesh bound rigidly to its bone, ``garment``
+    (:class:`generator.garments.PosedGarment`, or None) a third with its own joint indices and weights."""
 
     name: str
     rig: BodyRig
@@ -56,6 +57,7 @@ class UsdSkinnedBody:
     color: np.ndarray
     extent: np.ndarray
     hair: object | None = None
+    garment: object | None = None
 
 
 def opencv_to_usd_camera(K: np.ndarray, width: int, height: int, *,
@@ -230,14 +232,14 @@ def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
     rest = np.ascontiguousarray(rig.rest_vertices, dtype=np.float32)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
     mesh.CreateExtentAttr(_extent(rest))
-    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    k = rig.skin_indices.shape[1]
-    binding.CreateJointIndicesPrimvar(False, k).Set(
-        Vt.IntArray.FromNumpy(np.ascontiguousarray(rig.skin_indices, dtype=np.int32).reshape(-1)))
-    binding.CreateJointWeightsPrimvar(False, k).Set(
-        Vt.FloatArray.FromNumpy(np.ascontiguousarray(rig.skin_weights, dtype=np.float32).reshape(-1)))
-    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    _bind_skinned(mesh, skel, rig.skin_indices, rig.skin_weights)
+    if body.garment is not None:  # its own weights, per vertex, on the same skeleton
+        g = body.garment.mesh
+        garment = _define_triangles(stage, f"{root_path}/Garment", g.faces, body.color)
+        rest = np.ascontiguousarray(g.rest_vertices, dtype=np.float32)
+        garment.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
+        garment.CreateExtentAttr(_extent(rest))
+        _bind_skinned(garment, skel, g.skin_indices, g.skin_weights)
     if body.hair is not None:  # rigid skinning: every point on the one bone (a constant joint index)
         hair = _define_triangles(stage, f"{root_path}/Hair", body.hair.mesh.faces, body.color)
         rest = np.ascontiguousarray(body.hair.mesh.rest_vertices, dtype=np.float32)
@@ -248,6 +250,20 @@ def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
         binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(body.hair.mesh.bone)]))
         binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
+def _bind_skinned(mesh, skel, indices: np.ndarray, weights: np.ndarray) -> None:
+    """Bind ``mesh`` to ``skel`` with per-vertex joint ``indices`` and ``weights`` ``(V, K)``."""
+    from pxr import Gf, UsdSkel, Vt
+
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    k = indices.shape[1]
+    binding.CreateJointIndicesPrimvar(False, k).Set(
+        Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32).reshape(-1)))
+    binding.CreateJointWeightsPrimvar(False, k).Set(
+        Vt.FloatArray.FromNumpy(np.ascontiguousarray(weights, dtype=np.float32).reshape(-1)))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 
 
 def _add_camera(stage, K: np.ndarray, R_cw: np.ndarray, t_cw: np.ndarray, width: int, height: int,
@@ -324,7 +340,7 @@ def posed_points(stage, prim_path: str, time: float, *, mesh: str = "Mesh") -> n
     """World vertices ``(V, 3)`` of the mesh or UsdSkel body at ``prim_path`` at time code ``time``, read
     back as a USD reader poses them (``UsdSkel.SkinningQuery.ComputeSkinnedPoints`` for a SkelRoot, the
     point cache of a mesh); float64 of USD's float32. ``mesh``: which of a body's skinned meshes
-    (``Mesh`` the body, ``Hair`` its hair where there is one)."""
+    (``Mesh`` the body, ``Hair`` its hair and ``Garment`` its modelled garment where there are)."""
     from pxr import Usd, UsdGeom, UsdSkel
 
     prim = stage.GetPrimAtPath(prim_path)

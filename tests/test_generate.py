@@ -431,6 +431,61 @@ def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
     assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
 
 
+def test_garments_are_in_the_masks_and_the_usd_and_the_checks_still_hold(dataset, tmp_path):
+    """``--garments``: the same people (joints bit for bit); seq 0's skirt covers more pixels alone than its
+    painting does in the run without the option, and shorts (seq 1) do not cover fewer; scene.usdc binds
+    each garment to the person's skeleton and poses it as rendered; hcm-check passes and catches a garment
+    moved 1 mm in the USD."""
+    import shutil
+
+    from pxr import Gf, Usd, UsdGeom
+
+    from generator.check import check_sequence
+    from generator.garments import posed_garment
+    from generator.looks import Look
+    from generator.usd_export import posed_points
+
+    out = tmp_path / "garments"
+    r = generate(out, "--n", "2", "--seed", "0", "--workers", "2", "--garments")
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
+    assert json.loads((out / "index.json").read_text())["generator"]["config"]["garments"] is True
+    model = get_body_model("anny")
+    worn = {}
+    for name in ("seq_00000", "seq_00001"):
+        meta = json.loads((out / name / "meta.json").read_text())
+        seq, without = Dataset(out).sequence(name), Dataset(dataset).sequence(name)
+        stage = Usd.Stage.Open(str(out / name / "scene.usdc"))
+        for i, (a, b) in enumerate(zip(seq.people, without.people)):
+            np.testing.assert_array_equal(a.joints_world, b.joints_world)
+            look = meta["people"][i]["look"]
+            if not look.get("garment"):
+                continue
+            alone = []
+            for d, person in ((out, a), (dataset, b)):
+                mask = np.array([np.count_nonzero(read_mask_png(frame_path(d / name, "masks", int(t))) == i + 1)
+                                 for t in person.frames])
+                vf = person.visible_fraction
+                alone.append(float(np.sum(np.divide(mask, vf, out=np.zeros(len(vf)), where=vf > 0))))
+            worn[look["lower_kind"]] = alone
+            fw = model.forward(a.phenotype, a.global_orient, a.body_pose, a.transl)
+            garment = posed_garment(Look.from_dict(look), model, a.phenotype, fw.bone_poses)
+            for t in (0, 7):
+                usd = posed_points(stage, f"/World/People/person_{i}", float(a.frames[t]), mesh="Garment")
+                assert np.abs(usd - garment.vertices[t]).max() < 1e-4
+    assert set(worn) == {"skirt", "shorts"}, worn
+    assert worn["skirt"][0] > worn["skirt"][1] > 0 and worn["shorts"][0] >= worn["shorts"][1], worn
+    moved = tmp_path / "moved" / "seq_00000"
+    shutil.copytree(out / "seq_00000", moved)
+    stage = Usd.Stage.Open(str(moved / "scene.usdc"))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/World/People/person_0/Garment")).GetPointsAttr()
+    points.Set([Gf.Vec3f(v[0] + 1e-3, v[1], v[2]) for v in points.Get()])
+    stage.Save()
+    figure = check_sequence(moved).figures["usd_body_error_m"]
+    assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
+
+
 def test_rerun_with_other_settings_is_refused(dataset):
     r = generate(dataset, "--n", "3", "--seed", "5")
     assert r.returncode == 2 and "seed" in r.stderr
