@@ -362,16 +362,49 @@ def test_motion_blur_is_recorded_and_leaves_the_ground_truth_exact(dataset, tmp_
         "--motion-blur 0.5 or use another --out"), r.stderr[-2000:]
 
 
+def _generated_and_checked(out: Path, n: int, option: str) -> None:
+    """``hcm-generate --n N --seed 0 --workers 2 --OPTION`` into ``out``: it passes hcm-check and its index
+    records the option (the module's dataset, made without it, does not)."""
+    r = generate(out, "--n", str(n), "--seed", "0", "--workers", "2", f"--{option}")
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = check_dataset(out)
+    assert report.ok, "\n".join(report.failures[:20])
+    assert json.loads((out / "index.json").read_text())["generator"]["config"][option] is True
+
+
+def _pixels_alone(seq_dir: Path, index: int, person) -> float:
+    """The pixels person ``index`` covers with nothing in front, summed over its frames (mask / visible
+    fraction: the solo render's count)."""
+    mask = np.array([np.count_nonzero(read_mask_png(frame_path(seq_dir, "masks", int(t))) == index + 1)
+                     for t in person.frames])
+    vf = person.visible_fraction
+    return float(np.sum(np.divide(mask, vf, out=np.zeros(len(vf)), where=vf > 0)))
+
+
+def _usd_mesh_moved_fails_the_check(seq_dir: Path, tmp_path: Path, prim: str) -> None:
+    """A copy of ``seq_dir`` whose USD mesh ``prim`` is moved 1 mm fails ``usd_body_error_m`` by 1 mm."""
+    import shutil
+
+    from pxr import Gf, Usd, UsdGeom
+
+    from generator.check import check_sequence
+
+    moved = tmp_path / "moved" / seq_dir.name
+    shutil.copytree(seq_dir, moved)
+    stage = Usd.Stage.Open(str(moved / "scene.usdc"))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath(prim)).GetPointsAttr()
+    points.Set([Gf.Vec3f(v[0] + 1e-3, v[1], v[2]) for v in points.Get()])
+    stage.Save()
+    figure = check_sequence(moved).figures["usd_body_error_m"]
+    assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
+
+
 def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
     """``--hair``: the same people (joints bit for bit) with hair meshes that their masks cover: more
     pixels alone than in the painted-only run of the same config where a person has a style, and hcm-check's
     mask and depth checks (visible joints on their own mask: at least 98%) pass."""
     out = tmp_path / "hair"
-    r = generate(out, "--n", "3", "--seed", "0", "--workers", "2", "--hair")
-    assert r.returncode == 0, r.stderr[-3000:]
-    report = check_dataset(out)
-    assert report.ok, "\n".join(report.failures[:20])
-    assert json.loads((out / "index.json").read_text())["generator"]["config"]["hair"] is True
+    _generated_and_checked(out, 3, "hair")
     assert "hair" not in json.loads((dataset / "index.json").read_text())["generator"]["config"]
     styled = 0
     for name in ("seq_00000", "seq_00001", "seq_00002"):
@@ -380,13 +413,7 @@ def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
         for i, (a, b) in enumerate(zip(with_hair.people, without.people)):
             np.testing.assert_array_equal(a.joints_world, b.joints_world)
             style = meta["people"][i]["look"].get("hair_style", "none")
-            # The pixels the person covers with nothing in front (mask / visible fraction: the solo render's).
-            alone = []
-            for d, person in ((out, a), (dataset, b)):
-                mask = np.array([np.count_nonzero(read_mask_png(frame_path(d / name, "masks", int(t))) == i + 1)
-                                 for t in person.frames])
-                vf = person.visible_fraction
-                alone.append(float(np.sum(np.divide(mask, vf, out=np.zeros(len(vf)), where=vf > 0))))
+            alone = [_pixels_alone(out / name, i, a), _pixels_alone(dataset / name, i, b)]
             if style != "none" and alone[1] > 0:  # a styled person in the picture
                 styled += 1
                 assert alone[0] > alone[1], (name, i, style, alone)
@@ -414,21 +441,8 @@ def test_hair_is_in_the_masks_and_the_checks_still_hold(dataset, tmp_path):
             usd = posed_points(stage, f"/World/People/person_{i}", float(p.frames[t]), mesh="Hair")
             assert np.abs(usd - hair.vertices[t]).max() < 1e-4
     # hcm-check poses the hair too: a USD hair 1 mm off fails usd_body_error_m by 1 mm.
-    import shutil
-
-    from pxr import Gf, UsdGeom
-
-    from generator.check import check_sequence
-
     styled_one = next(i for i, q in enumerate(meta["people"]) if q["look"].get("hair_style", "none") != "none")
-    moved = tmp_path / "moved" / "seq_00000"
-    shutil.copytree(out / "seq_00000", moved)
-    stage = Usd.Stage.Open(str(moved / "scene.usdc"))
-    points = UsdGeom.Mesh(stage.GetPrimAtPath(f"/World/People/person_{styled_one}/Hair")).GetPointsAttr()
-    points.Set([Gf.Vec3f(v[0] + 1e-3, v[1], v[2]) for v in points.Get()])
-    stage.Save()
-    figure = check_sequence(moved).figures["usd_body_error_m"]
-    assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
+    _usd_mesh_moved_fails_the_check(out / "seq_00000", tmp_path, f"/World/People/person_{styled_one}/Hair")
 
 
 def test_garments_are_in_the_masks_and_the_usd_and_the_checks_still_hold(dataset, tmp_path):
@@ -436,21 +450,14 @@ def test_garments_are_in_the_masks_and_the_usd_and_the_checks_still_hold(dataset
     painting does in the run without the option, and shorts (seq 1) do not cover fewer; scene.usdc binds
     each garment to the person's skeleton and poses it as rendered; hcm-check passes and catches a garment
     moved 1 mm in the USD."""
-    import shutil
+    from pxr import Usd
 
-    from pxr import Gf, Usd, UsdGeom
-
-    from generator.check import check_sequence
     from generator.garments import posed_garment
     from generator.looks import Look
     from generator.usd_export import posed_points
 
     out = tmp_path / "garments"
-    r = generate(out, "--n", "2", "--seed", "0", "--workers", "2", "--garments")
-    assert r.returncode == 0, r.stderr[-3000:]
-    report = check_dataset(out)
-    assert report.ok, "\n".join(report.failures[:20])
-    assert json.loads((out / "index.json").read_text())["generator"]["config"]["garments"] is True
+    _generated_and_checked(out, 2, "garments")
     model = get_body_model("anny")
     worn = {}
     for name in ("seq_00000", "seq_00001"):
@@ -462,13 +469,7 @@ def test_garments_are_in_the_masks_and_the_usd_and_the_checks_still_hold(dataset
             look = meta["people"][i]["look"]
             if not look.get("garment"):
                 continue
-            alone = []
-            for d, person in ((out, a), (dataset, b)):
-                mask = np.array([np.count_nonzero(read_mask_png(frame_path(d / name, "masks", int(t))) == i + 1)
-                                 for t in person.frames])
-                vf = person.visible_fraction
-                alone.append(float(np.sum(np.divide(mask, vf, out=np.zeros(len(vf)), where=vf > 0))))
-            worn[look["lower_kind"]] = alone
+            worn[look["lower_kind"]] = [_pixels_alone(out / name, i, a), _pixels_alone(dataset / name, i, b)]
             fw = model.forward(a.phenotype, a.global_orient, a.body_pose, a.transl)
             garment = posed_garment(Look.from_dict(look), model, a.phenotype, fw.bone_poses)
             for t in (0, 7):
@@ -476,14 +477,7 @@ def test_garments_are_in_the_masks_and_the_usd_and_the_checks_still_hold(dataset
                 assert np.abs(usd - garment.vertices[t]).max() < 1e-4
     assert set(worn) == {"skirt", "shorts"}, worn
     assert worn["skirt"][0] > worn["skirt"][1] > 0 and worn["shorts"][0] >= worn["shorts"][1], worn
-    moved = tmp_path / "moved" / "seq_00000"
-    shutil.copytree(out / "seq_00000", moved)
-    stage = Usd.Stage.Open(str(moved / "scene.usdc"))
-    points = UsdGeom.Mesh(stage.GetPrimAtPath("/World/People/person_0/Garment")).GetPointsAttr()
-    points.Set([Gf.Vec3f(v[0] + 1e-3, v[1], v[2]) for v in points.Get()])
-    stage.Save()
-    figure = check_sequence(moved).figures["usd_body_error_m"]
-    assert figure.value == pytest.approx(1e-3, abs=2e-5) and not figure.passed
+    _usd_mesh_moved_fails_the_check(out / "seq_00000", tmp_path, "/World/People/person_0/Garment")
 
 
 def test_rerun_with_other_settings_is_refused(dataset):
