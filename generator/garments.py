@@ -184,7 +184,7 @@ def posed_garment(look, model, phenotype, bone_poses: np.ndarray | None) -> Pose
     the look has none, and for a model without a rig (SMPL: painted only)."""
     from generator.looks import body_uv
 
-    if not getattr(look, "garment", False) or look.lower_kind not in MODELLED_KINDS or bone_poses is None:
+    if not look.garment or look.lower_kind not in MODELLED_KINDS or bone_poses is None:
         return None
     rig = model.rig(phenotype)
     if rig is None:
