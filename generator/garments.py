@@ -132,8 +132,8 @@ def _skirt(rig, zone_faces: np.ndarray, body_uv: np.ndarray) -> GarmentMesh:
     J = len(rig.bone_names)
     dense = np.zeros((len(verts), J))
     body_idx, body_w = np.asarray(rig.skin_indices)[used], np.asarray(rig.skin_weights)[used]
+    rows = np.repeat(np.arange(len(verts)), body_idx.shape[1])
     for j in range(SKIRT_NEIGHBOURS):
-        rows = np.repeat(np.arange(len(verts)), body_idx.shape[1])
         np.add.at(dense, (rows, body_idx[nn[:, j]].reshape(-1)), (w_nb[:, j, None] * body_w[nn[:, j]]).reshape(-1))
     idx = np.argsort(-dense, axis=1)[:, :SKIRT_INFLUENCES]
     w = np.take_along_axis(dense, idx, axis=1)

@@ -228,40 +228,34 @@ def _add_skinned_body(stage, body: UsdSkinnedBody) -> None:
         anim.SetTransforms(_usd_matrices(local), float(t))
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
 
-    mesh = _define_triangles(stage, f"{root_path}/Mesh", rig.faces, body.color)
-    rest = np.ascontiguousarray(rig.rest_vertices, dtype=np.float32)
-    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
-    mesh.CreateExtentAttr(_extent(rest))
-    _bind_skinned(mesh, skel, rig.skin_indices, rig.skin_weights)
+    _add_skinned_mesh(stage, f"{root_path}/Mesh", skel, rig.faces, rig.rest_vertices, body.color,
+                      rig.skin_indices, rig.skin_weights)
     if body.garment is not None:  # its own weights, per vertex, on the same skeleton
         g = body.garment.mesh
-        garment = _define_triangles(stage, f"{root_path}/Garment", g.faces, body.color)
-        rest = np.ascontiguousarray(g.rest_vertices, dtype=np.float32)
-        garment.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
-        garment.CreateExtentAttr(_extent(rest))
-        _bind_skinned(garment, skel, g.skin_indices, g.skin_weights)
+        _add_skinned_mesh(stage, f"{root_path}/Garment", skel, g.faces, g.rest_vertices, body.color,
+                          g.skin_indices, g.skin_weights)
     if body.hair is not None:  # rigid skinning: every point on the one bone (a constant joint index)
-        hair = _define_triangles(stage, f"{root_path}/Hair", body.hair.mesh.faces, body.color)
-        rest = np.ascontiguousarray(body.hair.mesh.rest_vertices, dtype=np.float32)
-        hair.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
-        hair.CreateExtentAttr(_extent(rest))
-        binding = UsdSkel.BindingAPI.Apply(hair.GetPrim())
-        binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(body.hair.mesh.bone)]))
-        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
-        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+        h = body.hair.mesh
+        _add_skinned_mesh(stage, f"{root_path}/Hair", skel, h.faces, h.rest_vertices, body.color,
+                          np.array([[int(h.bone)]]), np.array([[1.0]]), constant=True)
 
 
-def _bind_skinned(mesh, skel, indices: np.ndarray, weights: np.ndarray) -> None:
-    """Bind ``mesh`` to ``skel`` with per-vertex joint ``indices`` and ``weights`` ``(V, K)``."""
+def _add_skinned_mesh(stage, path: str, skel, faces: np.ndarray, rest_vertices: np.ndarray, color: np.ndarray,
+                      indices: np.ndarray, weights: np.ndarray, *, constant: bool = False) -> None:
+    """A mesh at ``path``, its rest points once, bound to ``skel`` with joint ``indices`` and ``weights``
+    ``(V, K)`` per vertex, or ``(1, K)`` for every vertex with ``constant``."""
     from pxr import Gf, UsdSkel, Vt
 
+    mesh = _define_triangles(stage, path, faces, color)
+    rest = np.ascontiguousarray(rest_vertices, dtype=np.float32)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rest))
+    mesh.CreateExtentAttr(_extent(rest))
     binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
     binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
     k = indices.shape[1]
-    binding.CreateJointIndicesPrimvar(False, k).Set(
+    binding.CreateJointIndicesPrimvar(constant, k).Set(
         Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32).reshape(-1)))
-    binding.CreateJointWeightsPrimvar(False, k).Set(
+    binding.CreateJointWeightsPrimvar(constant, k).Set(
         Vt.FloatArray.FromNumpy(np.ascontiguousarray(weights, dtype=np.float32).reshape(-1)))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 

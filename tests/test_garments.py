@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from generator.garments import (MODELLED_KINDS, SHORTS_THICKNESS, SKIRT_EASE, build_garment,
+from generator.garments import (MODELLED_KINDS, SHORTS_THICKNESS, SKIRT_EASE, SKIRT_RINGS, SKIRT_SIDES, build_garment,
                                 garment_zone_faces, pose_garment, posed_garment)
 from generator.hair import vertex_normals
 from generator.looks import Look, body_uv, sample_look
@@ -52,14 +52,17 @@ def test_each_garment_is_a_skinned_mesh_over_its_painting(anny, kind):
         # Outside the body everywhere; by less than half the thickness only where the two thighs meet
         # (2.0% of the vertices, down to 0.5 mm: measured).
         side = _outside(g.rest_vertices, rig.rest_vertices, rig.faces)
+        print(f"\nshorts at rest: {100 * np.mean(side <= 0.5 * SHORTS_THICKNESS):.1f}% of the vertices under half the "
+              f"thickness out, the least {1000 * side.min():.1f} mm")
         assert np.all(side > 0) and np.mean(side > 0.5 * SHORTS_THICKNESS) > 0.97
     else:  # every painted vertex inside the skirt, the skirt at least its ease off the body, and the
         # cloth bridging the legs at most 13.0 cm from them (measured; bound 15 cm)
         assert np.all(_outside(body, g.rest_vertices, g.faces) < 0)
         gap, _ = cKDTree(body).query(g.rest_vertices)
+        print(f"\nskirt at rest: {1000 * gap.min():.1f} mm to {100 * gap.max():.1f} cm off the painted body")
         assert gap.min() >= SKIRT_EASE - 1e-9 and gap.max() < 0.15
         # An A-line: no ring narrower than the one above it.
-        rings = g.rest_vertices.reshape(-1, 40, 3)
+        rings = g.rest_vertices.reshape(SKIRT_RINGS, SKIRT_SIDES, 3)
         centre = rings[0, :, :2].mean(axis=0)
         radius = np.linalg.norm(rings[..., :2] - centre, axis=2)
         assert np.all(np.diff(radius, axis=0) >= -1e-9) and np.all(np.diff(rings[:, 0, 2]) < 0)
