@@ -1,5 +1,6 @@
 """COLMAP SLAM (``hcm-perceive --slam colmap``) on a rendered dataset: registered frames, Sim(3)-aligned
-ATE against the camera path length, and seconds per stage, per sequence; with ``--repeats N`` each
+ATE against the camera path length, the camera orientation error, the frames the jump rule dropped, and
+seconds per stage, per sequence; with ``--repeats N`` each
 sequence is mapped N times, since COLMAP's result varies from run to run (the spread is the figure).
 
     python benchmarks/colmap_slam.py DATASET [--obs OBS] [--repeats N] [--sequences seq_00000 ...]
@@ -29,6 +30,27 @@ def ate_share(slam, seq) -> tuple[float, float]:
     reg = slam.registered
     C_gt = seq.camera.centers
     return float(ate(slam.t_wc[reg], C_gt[reg], with_scale=True).mean()) / 1000.0, path_length(C_gt)
+
+
+def rotation_error_deg(R_wc: np.ndarray, R_wc_gt: np.ndarray) -> np.ndarray:
+    """Per-frame camera orientation error ``(T,)`` in degrees after the one rotation that best maps the
+    SLAM's world onto the true one (``argmax_A Σ trace(R_gt_t^T A R_t)``): what a pan or a static camera,
+    which has no path for the ATE, is measured by."""
+    from hcm.geometry import optimal_rotation, rotation_angle
+
+    A, _ = optimal_rotation(np.einsum("tij,tkj->ik", R_wc_gt, R_wc))
+    return np.degrees(rotation_angle(np.einsum("tji,jk,tkl->til", R_wc_gt, A, R_wc)))
+
+
+def jump_rule(obs, meta: dict) -> tuple[object, int, bool]:
+    """The SLAM with the jump rule of docs/perception.md applied, the number of frames it dropped, and
+    whether it was applied here (observations written before the rule have no ``jumping_frames``)."""
+    from baselines.perception.slam_colmap import ColmapOptions, drop_jumping_frames
+
+    if "jumping_frames" in meta:
+        return obs.slam, len(meta["jumping_frames"]), False
+    slam, dropped = drop_jumping_frames(obs.slam, max_jump_depth=ColmapOptions().max_jump_depth)
+    return slam, int(dropped.sum()), True
 
 
 #: A camera path shorter than this (m) has no length to share the error by (a pan, a static camera).
@@ -65,25 +87,30 @@ def main() -> None:
                 perceive_dataset(args.dataset, run, slam="colmap", sequences=todo,
                                  colmap_options=ColmapOptions(seed=k, **kw))
         print(f"{args.repeats} run(s) per sequence, COLMAP seeds 0..{args.repeats - 1}\n")
-        print("| sequence | camera | frames | path (m) | runs with a model | registered (fewest) "
-              "| ATE / path: min, median, max | features, matching, mapping (s, median) |")
-        print("|---|---|---|---|---|---|---|---|")
-        medians = []
+        print("| sequence | camera | frames | path (m) | runs with a model | registered (fewest) | dropped as jumps (most) "
+              "| ATE / path: min, median, max | rotation error (°, mean; median run) "
+              "| features, matching, mapping (s, median) |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        medians, applied_here = [], False
         for name in names:
             seq = ds.sequence(name, person_keys=("frames",))
             heuristic = seq.meta["camera"]["heuristic"]
-            shares, regs, secs, path = [], [], [], float("nan")
+            shares, regs, jumps, rot, secs, path = [], [], [], [], [], float("nan")
             for k in range(args.repeats):
                 meta = json.loads((obs_root / f"run{k}" / name / "meta.json").read_text())["slam"]
                 if "failed" in meta:
                     continue
                 obs = read_observations(obs_root / f"run{k}" / name, n_frames=seq.n_frames)
-                ate, path = ate_share(obs.slam, seq)
+                slam, n_jumps, here = jump_rule(obs, meta)
+                applied_here |= here
+                ate, path = ate_share(slam, seq)
                 shares.append(ate / path if path >= MIN_PATH else float("nan"))
-                regs.append(int(obs.slam.registered.sum()))
+                regs.append(int(slam.registered.sum()))
+                jumps.append(f"{n_jumps}{'*' if here else ''}")
+                rot.append(float(rotation_error_deg(slam.R_wc[slam.registered], seq.camera.R_wc[slam.registered]).mean()))
                 secs.append([meta["seconds"][s] for s in ("features", "matching", "mapping")])
             if not shares:
-                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — |")
+                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — | — | — |")
                 continue
             sec = np.median(secs, axis=0)
             if path >= MIN_PATH:
@@ -91,8 +118,12 @@ def main() -> None:
                 err = f"{min(shares):.1%}, {np.median(shares):.1%}, {max(shares):.1%}"
             else:  # a pan or a static camera: no path to divide by, and no spread to fit a scale on
                 err = "— (no path)"
+            most = max(jumps, key=lambda j: int(j.rstrip("*")))
             print(f"| {name} | {heuristic} | {seq.n_frames} | {path:.2f} | {len(shares)} of {args.repeats} | {min(regs)} "
-                  f"| {err} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+                  f"| {most} | {err} | {np.median(rot):.2f} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+        if applied_here:
+            print("\n* observations made before the jump rule (docs/perception.md): the rule is applied here to "
+                  "the model they hold, as hcm-perceive now applies it")
         if medians:
             print(f"\nmedian of the per-sequence median ATE / path: {np.median(medians):.1%} over the {len(medians)} of "
                   f"{len(names)} sequences COLMAP built a model of whose camera travels {MIN_PATH} m or more")

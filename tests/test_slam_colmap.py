@@ -13,7 +13,10 @@ import pytest
 from baselines.perceive_cli import main as perceive_main
 from baselines.perception.slam_colmap import (
     fill_unregistered,
+    drop_jumping_frames,
     from_colmap_pixels,
+    jumping_frames,
+    scene_depth,
     local_contrast,
     person_mask,
     to_colmap_pixels,
@@ -88,6 +91,84 @@ def test_fill_unregistered_interpolates_and_holds():
         fill_unregistered(R, C, np.zeros(T, dtype=bool))
 
 
+def _walk(T: int, step_m: float, rng: np.random.Generator) -> np.ndarray:
+    """``(T, 3)`` centres of a camera walking a curve at ``step_m`` a frame, with 1 mm of jitter."""
+    a = np.linspace(0.0, 1.5, T)
+    C = np.stack([4.0 * np.cos(a), 4.0 * np.sin(a), 1.6 + 0.05 * np.sin(7 * a)], -1)
+    C *= step_m / np.linalg.norm(np.diff(C, axis=0), axis=1).mean()
+    return C + rng.normal(0.0, 0.001, C.shape)
+
+
+def test_a_pose_that_jumps_off_the_path_is_dropped():
+    """Rule 2 of jumping_frames: one wrong frame (in the middle, at the ends) goes, its neighbours and a
+    smooth path stay; the limit is the share of the scene depth."""
+    rng = np.random.default_rng(0)
+    T, depth, limit = 300, 5.0, 0.05  # 5 m scene; a 2 cm/frame walk is 0.4% of it a frame
+    C = _walk(T, 0.02, rng)
+    reg = np.ones(T, dtype=bool)
+    assert not jumping_frames(C, reg, depth, max_jump_depth=limit).any()
+    bad = C.copy()
+    bad[[0, 100, 299]] += [[0.0, 0.0, 0.6], [1.5, 0.0, 0.0], [0.0, -0.4, 0.0]]  # 12%, 30% and 8% of the depth
+    bad[200] += [0.0, 0.0, 0.2]  # 4% of the depth: under the limit, kept
+    assert np.flatnonzero(jumping_frames(bad, reg, depth, max_jump_depth=limit)).tolist() == [0, 100, 299]
+    assert np.flatnonzero(jumping_frames(bad, reg, depth, max_jump_depth=0.03)).tolist() == [0, 100, 200, 299]
+    unreg = reg.copy()
+    unreg[100] = False  # an unregistered frame's centre is not looked at
+    assert np.flatnonzero(jumping_frames(bad, unreg, depth, max_jump_depth=limit)).tolist() == [0, 299]
+    with pytest.raises(ValueError, match="positive scene depth"):
+        jumping_frames(C, reg, 0.0, max_jump_depth=limit)
+
+
+def test_a_fixed_camera_that_the_mapper_moves_is_held():
+    """Rule 1: the 300-frame pan of docs/rendering.md, rebuilt: COLMAP's centres agree to 1e-5 of the scene
+    depth, but a 40-frame run alternates with a second centre 0.23 scene depths away, which rule 2 alone
+    keeps (it takes the run for a move once a few frames at its edges are gone). A camera that stands
+    still and then walks away keeps its walk."""
+    T, depth, limit = 300, 43.9, 0.05
+    C = np.zeros((T, 3))
+    C[52] = [911.6, -111.4, -921.6]  # 30 scene depths away
+    run = np.setdiff1d(np.arange(171, 212), [178, 179, 188, 204])  # four frames in the run at the right centre
+    C[run] = [5.18, 1.04, -8.52]
+    reg = np.ones(T, dtype=bool)
+    dropped = jumping_frames(C, reg, depth, max_jump_depth=limit)
+    assert np.flatnonzero(dropped).tolist() == sorted([52, *run.tolist()])
+    # what rule 2 alone does with it: the spike goes, the run's inner frames stay
+    at_rest = C.copy()
+    at_rest[:150] += np.linspace(0, 1, 150)[:, None] * [0.0, 0.0, 0.3]  # a slow 30 cm rise: not one centre
+    left = jumping_frames(at_rest, reg, depth, max_jump_depth=limit)
+    assert left[52] and not left[run].all()
+    walk = np.zeros((T, 3))
+    walk[200:] = _walk(100, 0.02, np.random.default_rng(1)) - _walk(100, 0.02, np.random.default_rng(1))[0]
+    assert not jumping_frames(walk, reg, 5.0, max_jump_depth=limit).any()
+
+
+def test_drop_jumping_frames_unregisters_and_refills():
+    """On a Slam: the dropped frame is not registered, its pose is its neighbours' interpolation, its point
+    observations are gone, and a dropped first frame moves the frame the SLAM is expressed in."""
+    from hcm.camera import CameraTrajectory
+    from hcm.io.observations import Slam
+
+    T = 6
+    C = np.stack([0.1 * np.arange(T), np.zeros(T), np.zeros(T)], -1)  # walking along +x, looking down +z
+    C[0] += [0.0, 3.0, 0.0]
+    C[3] += [0.0, 0.0, 4.0]
+    R_wc = np.tile(np.eye(3), (T, 1, 1))
+    points = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])  # 10 m in front: the scene depth
+    point_obs = np.array([[f, p, 0.0, 0.0] for f in range(T) for p in range(2)])
+    slam = Slam.from_trajectory(CameraTrajectory.from_camera_to_world(R_wc, C), points, point_obs,
+                                registered=np.ones(T, dtype=bool))
+    assert scene_depth(slam) == pytest.approx(10.0, abs=0.5)
+    out, dropped = drop_jumping_frames(slam, max_jump_depth=0.05)
+    assert np.flatnonzero(dropped).tolist() == [0, 3] and out.registered.tolist() == [False, True, True, False, True, True]
+    assert sorted(set(out.point_obs[:, 0].astype(int))) == [1, 2, 4, 5]
+    centres = out.trajectory.centers
+    assert np.allclose(centres[0], 0.0)  # frame 0, held from frame 1, is the new origin
+    assert np.allclose(centres[:, 1:], 0.0) and np.allclose(centres[:, 0], [0.0, 0.0, 0.1, 0.2, 0.3, 0.4])
+    assert np.allclose(out.points, points - [0.1, 0.0, 0.0])
+    same, none = drop_jumping_frames(out, max_jump_depth=0.05)
+    assert same is out and not none.any()
+
+
 # Sequence 2 of the default seed's 6-sequence benchmark dataset (`--shard 2/6` makes it alone): a handheld
 # camera walking 1.4 m in a textured street (docs/perception.md: ATE 0.1% of the path in both runs of
 # benchmarks/colmap_slam.py). The arc clip this test used before looks at a dark building wall, which
@@ -118,6 +199,9 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     assert obs.meta["slam"]["source"].startswith("COLMAP")
     # 40 of 40 frames registered in each of 3 runs at this commit and the benchmark's 2; bound 38 of 40.
     assert slam.registered.mean() >= 0.95
+    # the jump rule ran (docs/perception.md) and found nothing on a good model (the handheld clip's COLMAP
+    # paths of benchmarks/colmap_slam.py lie within 0.7% of the scene depth of the rule's line)
+    assert obs.meta["slam"]["jumping_frames"] == []
     assert np.allclose(slam.R_wc[0], np.eye(3), atol=1e-9) and np.allclose(slam.t_wc[0], 0.0, atol=1e-9)
     C_gt = seq.camera.centers
     reg = slam.registered

@@ -81,6 +81,13 @@ class ColmapOptions:
     #: otherwise the sequence has no SLAM (:class:`ColmapFailed`). A panning camera's 3-frame model of
     #: 40 frames would leave 37 poses held from those 3, a camera that is not one.
     min_model_share: float = 0.5
+    #: A registered frame whose centre lies more than this share of the scene depth (the median depth of
+    #: the model's point observations) off the line between its kept neighbours is a pose COLMAP got
+    #: wrong (:func:`jumping_frames`) and is not registered. A camera filmed at video rate moves a few
+    #: thousandths of the scene depth a frame (COLMAP's own handheld path of docs/rendering.md: at most
+    #: 0.7% off that line), so 5% leaves a margin of seven; the 300-frame pan of docs/rendering.md had one
+    #: frame 30 scene depths away and a 40-frame plateau 0.2 away, flickering with the right centre.
+    max_jump_depth: float = 0.05
     num_threads: int = -1
     seed: int = 0
 
@@ -163,15 +170,80 @@ def fill_unregistered(R_wc: np.ndarray, C: np.ndarray, registered: np.ndarray) -
     return R_out, C_out
 
 
-def check_model_share(n_registered: int, n_frames: int, min_share: float, *, where: Path | str) -> None:
+#: Centres within this share of the scene depth are one centre: a moving camera covers it within a frame
+#: (a handheld walk about 1% of the scene depth a frame), a pan's or static camera's COLMAP centres
+#: agree to 1e-5 of it.
+FIXED_CENTRE_DEPTH = 1e-3
+
+
+def jumping_frames(C: np.ndarray, registered: np.ndarray, scene_depth: float, *, max_jump_depth: float) -> np.ndarray:
+    """Registered frames whose camera centre jumps off the path of the others.
+
+    Two rules, both with the tolerance ``max_jump_depth * scene_depth``:
+
+    1. **A fixed camera's model:** when more than half the registered frames share one centre (within
+       ``FIXED_CENTRE_DEPTH * scene_depth`` of their median: COLMAP registered them with no baseline, as
+       it does a pan or a static camera), frames farther than the tolerance from that centre, between
+       two frames at it, are dropped: no camera leaves a place and comes back to it within a thousandth
+       of the scene depth, but without a baseline the mapper can place a run of frames at a second,
+       consistent centre and alternate between the two (the 300-frame pan of docs/rendering.md: 40
+       frames 0.2 scene depths away), which the second rule alone would take for a move. A camera that
+       stands still and then walks away keeps its walk.
+    2. **Jumps off the path:** repeatedly drops the registered frame farthest from the line between its
+       nearest kept neighbours (from the one neighbour at either end), until every kept frame lies within
+       the tolerance of that line. A single wrong frame (one of that pan's was 30 scene depths away; a
+       dolly zoom's a few tenths) is dropped, and its neighbours, half as far off the line, are kept.
+
+    Args:
+        C: ``(T, 3)`` camera centres, valid where ``registered``.
+        registered: ``(T,)`` bool.
+        scene_depth: the model's scale of distances (the median depth of its point observations), > 0.
+        max_jump_depth: the tolerance as a share of ``scene_depth``.
+
+    Returns:
+        ``(T,)`` bool, True for the dropped frames (a subset of ``registered``).
+    """
+    C = np.asarray(C, dtype=np.float64)
+    registered = np.asarray(registered, dtype=bool)
+    if not (np.isfinite(scene_depth) and scene_depth > 0):
+        raise ValueError(f"jumping_frames: expected a positive scene depth, got {scene_depth}")
+    limit = max_jump_depth * scene_depth
+    dropped = np.zeros(len(registered), dtype=bool)
+    reg = np.flatnonzero(registered)
+    if len(reg):
+        off_centre = np.linalg.norm(C[reg] - np.median(C[reg], axis=0), axis=1)
+        fixed = off_centre <= FIXED_CENTRE_DEPTH * scene_depth
+        if np.count_nonzero(fixed) > len(reg) / 2:
+            between = (reg > reg[fixed][0]) & (reg < reg[fixed][-1])
+            dropped[reg[between & (off_centre > limit)]] = True
+    kept = [f for f in reg if not dropped[f]]
+    while len(kept) >= 3:
+        f = np.asarray(kept)
+        prev = np.r_[f[1], f[:-1]]  # the ends compare with their one neighbour
+        nxt = np.r_[f[1:], f[-2]]
+        w = np.where(nxt != prev, (f - prev) / np.where(nxt != prev, nxt - prev, 1), 0.0)[:, None]
+        line = C[prev] + w * (C[nxt] - C[prev])
+        off = np.linalg.norm(C[f] - line, axis=1)
+        worst = int(np.argmax(off))
+        if off[worst] <= limit:
+            break
+        dropped[f[worst]] = True
+        del kept[worst]
+    return dropped
+
+
+def check_model_share(n_registered: int, n_frames: int, min_share: float, *, where: Path | str,
+                      after: str | None = None) -> None:
     """Raise :class:`ColmapFailed` unless COLMAP's best model (``n_registered`` of ``n_frames`` frames)
-    registers at least ``min_share`` of the frames; 0 registered is "no model"."""
+    registers at least ``min_share`` of the frames; 0 registered is "no model". ``after`` names what was
+    dropped from the model before the count (said in the message)."""
     why = "no parallax, as with a panning or static camera, or too little texture"
     if n_registered == 0:
         raise ColmapFailed(f"COLMAP built no model of the {n_frames} frames in {where} ({why})")
     if n_registered < min_share * n_frames:
+        counted = f" after {after}" if after else ""
         raise ColmapFailed(f"COLMAP built no model of the {n_frames} frames in {where}: its largest registers "
-                           f"{n_registered}, under the {100 * min_share:.0f}% a camera path needs ({why})")
+                           f"{n_registered}{counted}, under the {100 * min_share:.0f}% a camera path needs ({why})")
 
 
 def _import_pycolmap():
@@ -298,10 +370,46 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
               "seconds": {k: round(v, 2) for k, v in timings.items()}}
     check_model_share(0 if best is None else int(best.num_reg_images()), T, options.min_model_share,
                       where=Path(rgb_paths[0]).parent)
-    slam = _slam_from_reconstruction(best, T)
+    slam, jumped = drop_jumping_frames(_slam_from_reconstruction(best, T), max_jump_depth=options.max_jump_depth)
+    report["jumping_frames"] = [int(f) for f in np.flatnonzero(jumped)]
+    check_model_share(int(slam.registered.sum()), T, options.min_model_share, where=Path(rgb_paths[0]).parent,
+                      after=f"dropping {int(jumped.sum())} frames whose pose jumps off the path")
     report["registered"] = int(slam.registered.sum())
     report["points"] = len(slam.points)
     return slam, report
+
+
+def scene_depth(slam: Slam) -> float:
+    """The median camera-frame depth of ``slam``'s point observations (its scale of distances); NaN
+    without observations."""
+    if len(slam.point_obs) == 0:
+        return float("nan")
+    traj = slam.trajectory
+    f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
+    return float(np.median(np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]))
+
+
+def drop_jumping_frames(slam: Slam, *, max_jump_depth: float) -> tuple[Slam, np.ndarray]:
+    """``slam`` without the frames :func:`jumping_frames` finds (its scene depth: :func:`scene_depth`).
+
+    Returns:
+        The :class:`Slam` with those frames not registered, their poses interpolated (as COLMAP's
+        unregistered frames'), their point observations left out and, if frame 0 moved, re-expressed in
+        the first camera's frame again; and the ``(T,)`` bool dropped frames.
+    """
+    traj = slam.trajectory
+    registered = np.ones(len(traj.R_cw), dtype=bool) if slam.registered is None else np.asarray(slam.registered)
+    depth = scene_depth(slam)
+    if not (depth > 0):  # no observations, or a model behind its cameras: nothing to measure jumps by
+        return slam, np.zeros(len(registered), dtype=bool)
+    dropped = jumping_frames(traj.centers, registered, depth, max_jump_depth=max_jump_depth)
+    if not dropped.any():
+        return slam, dropped
+    kept = registered & ~dropped
+    filled = CameraTrajectory.from_camera_to_world(*fill_unregistered(traj.R_wc, traj.centers, kept))
+    R0, t0 = filled.R_cw[0], filled.t_cw[0]
+    point_obs = slam.point_obs[~dropped[slam.point_obs[:, 0].astype(int)]]
+    return Slam.from_trajectory(filled.relative_to(0), slam.points @ R0.T + t0, point_obs, registered=kept), dropped
 
 
 def _slam_from_reconstruction(rec, T: int) -> Slam:
