@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -47,11 +48,11 @@ def main() -> None:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--no-rgb", action="store_true")
     args = ap.parse_args()
-    rates = {}
+    rates, busy = {}, {}
     print(f"{args.n} sequences of {args.frames} frames at {args.resolution}, preview"
           f"{', --no-rgb' if args.no_rgb else ''}, per cluster\n")
-    print("| workers | wall s | sequences/hour |")
-    print("|---|---|---|")
+    print("| workers | wall s | sequences/hour | CPU cores a worker kept busy |")
+    print("|---|---|---|---|")
     with tempfile.TemporaryDirectory(prefix="hcm-dask-speed-") as tmp:
         tmp = Path(tmp)
         # Anny's cache first, so neither cluster pays for building it
@@ -75,10 +76,18 @@ def main() -> None:
                     p.terminate()
                     p.wait(timeout=60)
             rates[w] = args.n / dt * 3600
-            print(f"| {w} | {dt:.1f} | {rates[w]:.1f} |")
+            logs = [json.loads(f.read_text())["cpu"] for f in sorted((tmp / f"ds{w}").glob("seq_*/render_log.json"))]
+            cores = sum(c["process_s"] for c in logs) / sum(c["wall_s"] for c in logs)
+            busy[w] = cores
+            print(f"| {w} | {dt:.1f} | {rates[w]:.1f} | {cores:.2f} |")
     if len(rates) > 1:
         lo, hi = min(rates), max(rates)
         print(f"\n{hi} workers / {lo}: {rates[hi] / rates[lo]:.2f}x the sequences per hour")
+    if 1 in busy and len(rates) > 1:
+        hi = max(rates)
+        ceiling = min(hi, (os.cpu_count() or 1) / busy[1])
+        print(f"one worker alone keeps {busy[1]:.2f} of the {os.cpu_count()} CPU cores busy, so {hi} can give at most "
+              f"{ceiling:.2f}x its rate on this machine, whatever the scheduler")
 
 
 if __name__ == "__main__":

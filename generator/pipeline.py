@@ -165,6 +165,9 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
     out_root.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     clock = time.perf_counter()
+    # Process CPU time (all threads: Blender's and software OpenGL's): cpu / wall is the cores a worker
+    # keeps busy, which bounds what more workers on the same cores can give (docs/scale.md).
+    cpu_start, wall_start = time.process_time(), clock
 
     def lap(name: str) -> None:
         nonlocal clock
@@ -203,6 +206,7 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
         write_usd(tmp / "scene.usdc", job, bodies, body_model=spec.body_model, fps=spec.fps)
         lap("usd")
     timings["render_outside_calls"] = timings["render"] - timings["render_calls"]
+    cpu = {"process_s": time.process_time() - cpu_start, "wall_s": time.perf_counter() - wall_start}
     (tmp / "render_log.json").write_text(json.dumps({"quality": quality, "samples": samples, "denoise": denoise,
                                                      "rgb": rgb, "device": result.device, "exposure": exposure,
                                                      "metered_luma": result.metered_luma,
@@ -210,7 +214,7 @@ def generate_sequence(spec: SequenceSpec, out_root: str | Path, *, quality: str 
                                                      "sky_strength": result.sky_strength,
                                                      "motion_blur": float(motion_blur),
                                                      "per_frame_s": [float(v) for v in result.per_frame_seconds],
-                                                     "timings_s": timings},
+                                                     "timings_s": timings, "cpu": cpu},
                                                     indent=1) + "\n")
     final = out_root / spec.name
     if final.exists():  # a broken folder from an earlier run: move aside first, so the rename is atomic

@@ -53,6 +53,9 @@ def test_generated_dataset_passes_hcm_check(dataset):
             assert (dataset / name / f).is_file()
         log = json.loads((dataset / name / "render_log.json").read_text())
         assert (log["quality"], log["device"], log["rgb"]) == ("preview", "CPU", True)  # preview is Workbench
+        # the process's CPU seconds beside its wall seconds (cores a worker keeps busy: docs/scale.md)
+        assert 0 < log["cpu"]["process_s"] and sum(log["timings_s"][k] for k in ("spec_and_bodies", "render_job",
+                                                  "render", "ground_truth", "usd")) <= log["cpu"]["wall_s"]
     # Every person's scene.usdc body is UsdSkel, posed by USD as hcm.body poses people.npz.
     body_error = report.total()["usd_body_error_m"]
     assert body_error.count == 3 and body_error.value < 1e-4
