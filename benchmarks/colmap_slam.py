@@ -4,12 +4,14 @@ seconds per stage, per sequence; with ``--repeats N`` each
 sequence is mapped N times, since COLMAP's result varies from run to run (the spread is the figure).
 
     python benchmarks/colmap_slam.py DATASET [--obs OBS] [--repeats N] [--sequences seq_00000 ...]
-                                     [--contrast-sigma PX] [--contrast-eps GREY]
+                                     [--contrast-sigma PX] [--contrast-eps GREY] [--mapper global]
+                                     [--detect-watermark]
 
 Without ``--obs`` the observations are made in a temporary folder; with it, run k is written to
 ``OBS/run{k}`` (or read from there when it exists already). ``--contrast-sigma 0`` gives COLMAP the
 frames as rendered (no local contrast normalisation), for comparison; ``--contrast-eps`` changes the
-normalisation's floor.
+normalisation's floor; ``--mapper global`` maps with COLMAP's global mapper (GLOMAP) instead of its
+incremental one, and ``--detect-watermark`` turns COLMAP's watermark test back on (docs/perception.md).
 """
 
 from __future__ import annotations
@@ -65,6 +67,9 @@ def main() -> None:
     ap.add_argument("--sequences", nargs="*", default=None)
     ap.add_argument("--contrast-sigma", type=float, default=None, help="ColmapOptions.contrast_sigma_px")
     ap.add_argument("--contrast-eps", type=float, default=None, help="ColmapOptions.contrast_eps")
+    ap.add_argument("--mapper", choices=("incremental", "global"), default=None, help="ColmapOptions.mapper")
+    ap.add_argument("--detect-watermark", action="store_true", default=None,
+                    help="ColmapOptions.detect_watermark on (COLMAP's default; off in hcm-perceive)")
     args = ap.parse_args()
     import pycolmap
 
@@ -82,7 +87,8 @@ def main() -> None:
             run = obs_root / f"run{k}"
             todo = [n for n in names if not (run / n / "meta.json").is_file()]
             if todo:
-                kw = {k: v for k, v in (("contrast_sigma_px", args.contrast_sigma), ("contrast_eps", args.contrast_eps))
+                kw = {k: v for k, v in (("contrast_sigma_px", args.contrast_sigma), ("contrast_eps", args.contrast_eps),
+                                        ("mapper", args.mapper), ("detect_watermark", args.detect_watermark))
                       if v is not None}
                 perceive_dataset(args.dataset, run, slam="colmap", sequences=todo,
                                  colmap_options=ColmapOptions(seed=k, **kw))

@@ -76,6 +76,15 @@ def test_a_model_of_few_frames_is_no_model():
         check_model_share(0, 40, share, where="seq")
 
 
+def test_colmap_options_name_a_known_mapper():
+    from baselines.perception.slam_colmap import MAPPERS, ColmapOptions
+    from hcm.errors import HCMInputError
+
+    assert ColmapOptions().mapper in MAPPERS and not ColmapOptions().detect_watermark
+    with pytest.raises(HCMInputError, match=r"ColmapOptions.mapper: expected one of incremental, global, got 'glomap'"):
+        ColmapOptions(mapper="glomap")
+
+
 def test_fill_unregistered_interpolates_and_holds():
     T = 7
     R = axis_angle_to_matrix(np.stack([np.zeros(T), np.zeros(T), np.linspace(0, 0.6, T)], -1))

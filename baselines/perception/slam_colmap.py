@@ -50,6 +50,10 @@ def from_colmap_pixels(xy: np.ndarray) -> np.ndarray:
     return np.asarray(xy, dtype=np.float64) - COLMAP_PIXEL_OFFSET
 
 
+#: The mappers :class:`ColmapOptions` can name.
+MAPPERS = ("incremental", "global")
+
+
 @dataclass(frozen=True)
 class ColmapOptions:
     """The COLMAP settings ``hcm-perceive --slam colmap`` uses (recorded in ``meta.json``).
@@ -69,6 +73,13 @@ class ColmapOptions:
     peak_threshold: float = 0.002
     max_num_features: int = 4096
     overlap: int = 10
+    #: COLMAP's watermark test (a pure 2D shift of the matches near the image border within 4 px) marks
+    #: every pair of adjacent video frames a watermark, since they move less than that; their matches
+    #: then carry no epipolar geometry. Rendered frames have no watermark: off (docs/perception.md).
+    detect_watermark: bool = False
+    #: ``incremental`` (COLMAP's incremental mapper) or ``global`` (its global mapper, GLOMAP: rotation
+    #: averaging, then global positioning and bundle adjustment).
+    mapper: str = "global"
     init_min_tri_angle: float = 4.0
     init_min_num_inliers: int = 50
     #: Pixels added around every person box in the feature mask.
@@ -90,6 +101,10 @@ class ColmapOptions:
     max_jump_depth: float = 0.05
     num_threads: int = -1
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mapper not in MAPPERS:
+            raise HCMInputError(f"ColmapOptions.mapper: expected one of {', '.join(MAPPERS)}, got {self.mapper!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -280,6 +295,30 @@ def _write_inputs(rgb_paths: Sequence[Path], boxes: Sequence[np.ndarray], work: 
     return img_dir, mask_dir, names
 
 
+def _map(pycolmap, db_path: Path, img_dir: Path, out: Path, options: ColmapOptions, *, seed: int) -> dict:
+    """COLMAP's models of the matched frames (``options.mapper``), the intrinsics held fixed."""
+    pycolmap.set_random_seed(seed)
+    if options.mapper == "global":
+        mapping = pycolmap.GlobalPipelineOptions()
+        mapping.random_seed = seed
+        mapping.num_threads = options.num_threads
+        ba = mapping.mapper.bundle_adjustment
+        ba.refine_focal_length = ba.refine_principal_point = ba.refine_extra_params = False
+        return pycolmap.global_mapping(db_path, img_dir, out, options=mapping)
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.random_seed = seed
+    mapping.num_threads = options.num_threads
+    # The intrinsics are known exactly: nothing of the camera is refined.
+    mapping.ba_refine_focal_length = False
+    mapping.ba_refine_principal_point = False
+    mapping.ba_refine_extra_params = False
+    mapping.mapper.abs_pose_refine_focal_length = False
+    mapping.mapper.abs_pose_refine_extra_params = False
+    mapping.mapper.init_min_tri_angle = options.init_min_tri_angle
+    mapping.mapper.init_min_num_inliers = options.init_min_num_inliers
+    return pycolmap.incremental_mapping(db_path, img_dir, out, options=mapping)
+
+
 def _pinhole(K: np.ndarray) -> list[float]:
     cx, cy = to_colmap_pixels(K[:2, 2])
     return [float(K[0, 0]), float(K[1, 1]), float(cx), float(cy)]
@@ -338,26 +377,17 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
     pairing = pycolmap.SequentialPairingOptions()
     pairing.overlap = options.overlap
     pairing.loop_detection = False  # needs a vocabulary tree (a download); clips are short
-    pycolmap.match_sequential(db_path, pairing_options=pairing, device=pycolmap.Device.cpu)
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.detect_watermark = options.detect_watermark
+    pycolmap.match_sequential(db_path, pairing_options=pairing, verification_options=verification,
+                              device=pycolmap.Device.cpu)
     timings["matching"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mapping = pycolmap.IncrementalPipelineOptions()
-    mapping.num_threads = options.num_threads
-    # The intrinsics are known exactly: nothing of the camera is refined.
-    mapping.ba_refine_focal_length = False
-    mapping.ba_refine_principal_point = False
-    mapping.ba_refine_extra_params = False
-    mapping.mapper.abs_pose_refine_focal_length = False
-    mapping.mapper.abs_pose_refine_extra_params = False
-    mapping.mapper.init_min_tri_angle = options.init_min_tri_angle
-    mapping.mapper.init_min_num_inliers = options.init_min_num_inliers
     # The mapper's choices are random (RANSAC, the initial pair): a run that splits the clip into several
     # models is tried again with another seed, and the model registering most frames wins.
     best, tries = None, []
     for attempt in range(max(1, options.mapping_attempts)):
-        mapping.random_seed = int(options.seed) + attempt
-        pycolmap.set_random_seed(int(options.seed) + attempt)
-        models = pycolmap.incremental_mapping(db_path, img_dir, work / f"sparse{attempt}", options=mapping)
+        models = _map(pycolmap, db_path, img_dir, work / f"sparse{attempt}", options, seed=int(options.seed) + attempt)
         tries.append({str(k): int(r.num_reg_images()) for k, r in models.items()})
         for rec in models.values():
             if best is None or rec.num_reg_images() > best.num_reg_images():
