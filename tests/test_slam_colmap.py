@@ -218,9 +218,10 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     path = path_length(C_gt)
     print(f"\nCOLMAP on {SEQ}: {slam.registered.sum()} of {len(reg)} frames registered, ATE {ate_m * 1000:.1f} mm "
           f"= {100 * ate_m / path:.3f}% of the {path:.2f} m path")
-    # Measured 0.169%, 0.159% and 0.156% of the path in 3 runs at this commit (COLMAP is not byte-repeatable; the
-    # benchmark's 2 runs: 0.1%). Bound 0.5%: three times the largest seen, a fifth of the arc clip's 2.5%.
-    assert ate_m < 0.005 * path, (ate_m, path)
+    # Measured 0.045% of the path with the global mapper and no watermark test (3d8eb64; the incremental
+    # mapper gave 0.169%, 0.159% and 0.156% in 3 runs; COLMAP is not byte-repeatable). Bound 0.25%: five
+    # times the measured, a tenth of the arc clip's 2.5%.
+    assert ate_m < 0.0025 * path, (ate_m, path)
     # The points, seen from the SLAM cameras with the dataset's intrinsics, land on their observations
     # (pixel centres at integers: a half-pixel slip of the COLMAP boundary would show here).
     f, i = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
@@ -230,8 +231,8 @@ def test_colmap_registers_and_tracks_the_camera(rendered, tmp_path):
     err = np.linalg.norm(uv - slam.point_obs[:, 2:], axis=1)
     print(f"reprojection: {len(err)} observations, median {np.median(err):.3f} px, bias "
           f"{np.round(np.median(uv - slam.point_obs[:, 2:], axis=0), 4)} px")
-    # Measured (2 runs at this commit) 33,625 and 33,626 observations, median 0.309 px, bias under 0.001 px;
-    # bounds 20,000, 0.5 px and 0.02 px
+    # Measured 35,190 observations, median 0.277 px, bias under 0.001 px (global mapper, 3d8eb64; the
+    # incremental one's 2 runs: 33,625 and 33,626, 0.309 px); bounds 20,000, 0.5 px and 0.02 px
     # (a half-pixel slip of the boundary would be a bias of 0.5 px).
     assert len(err) > 20000 and np.median(err) < 0.5
     assert abs(np.median(uv - slam.point_obs[:, 2:], axis=0)).max() < 0.02
