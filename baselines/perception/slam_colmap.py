@@ -1,6 +1,6 @@
 """A real SLAM on the rendered frames: COLMAP (``pycolmap``) SIFT features (on locally contrast-normalised
-frames), sequential matching and incremental mapping, with the dataset's per-frame intrinsics held fixed
-and features on people masked out with the tracker's boxes.
+frames), sequential matching and COLMAP's global mapper (or its incremental one), with the dataset's
+per-frame intrinsics held fixed and features on people masked out with the tracker's boxes.
 
 The boundary conventions live here and nowhere else:
 
@@ -10,8 +10,9 @@ The boundary conventions live here and nowhere else:
   first camera's frame (docs/formats.md: ``x_slam = R_cw[0] x + t_cw[0]``), scale left as COLMAP found it.
 
 A sequence COLMAP builds no model of raises :class:`ColmapFailed`: structure from motion needs
-parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not register (in the largest model) get a pose interpolated between the nearest
-registered frames (slerp of the orientation, linear in the centre; held before the first and after the
+parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not
+register (in the largest model), and those whose pose jumps off the path (:func:`jumping_frames`), get a
+pose interpolated between the nearest registered frames (slerp of the orientation, linear in the centre; held before the first and after the
 last) and ``registered[t] = False``. COLMAP's results vary from run to run even with its seed set and
 one thread (RANSAC, the mapper's choices), so the observations it gives are not byte-repeatable.
 """
