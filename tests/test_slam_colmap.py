@@ -74,6 +74,8 @@ def test_a_model_of_few_frames_is_no_model():
         check_model_share(3, 40, share, where="seq")  # the 40-frame pan of docs/perception.md
     with pytest.raises(ColmapFailed, match=r"no model of the 40 frames in seq \(no parallax"):
         check_model_share(0, 40, share, where="seq")
+    with pytest.raises(ColmapFailed, match=r"its largest registers 19 after dropping 21 frames whose pose jumps"):
+        check_model_share(19, 40, share, where="seq", after="dropping 21 frames whose pose jumps off the path")
 
 
 def test_colmap_options_name_a_known_mapper():

@@ -12,8 +12,8 @@ The boundary conventions live here and nowhere else:
 A sequence COLMAP builds no model of raises :class:`ColmapFailed`: structure from motion needs
 parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not
 register (in the largest model), and those whose pose jumps off the path (:func:`jumping_frames`), get a
-pose interpolated between the nearest registered frames (slerp of the orientation, linear in the centre; held before the first and after the
-last) and ``registered[t] = False``. COLMAP's results vary from run to run even with its seed set and
+pose interpolated between the nearest registered frames (slerp of the orientation, linear in the
+centre; held before the first and after the last) and ``registered[t] = False``. COLMAP's results vary from run to run even with its seed set and
 one thread (RANSAC, the mapper's choices), so the observations it gives are not byte-repeatable.
 """
 
