@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from baselines.perception.slam_colmap import MAPPERS
+
 
 def ate_share(slam, seq) -> tuple[float, float]:
     """Sim(3)-aligned ATE over the registered frames (m, the evaluator's ``ate``) and the ground-truth
@@ -44,15 +46,25 @@ def rotation_error_deg(R_wc: np.ndarray, R_wc_gt: np.ndarray) -> np.ndarray:
     return np.degrees(rotation_angle(np.einsum("tji,jk,tkl->til", R_wc_gt, A, R_wc)))
 
 
-def jump_rule(obs, meta: dict) -> tuple[object, int, bool]:
-    """The SLAM with the jump rule of docs/perception.md applied, the number of frames it dropped, and
-    whether it was applied here (observations written before the rule have no ``jumping_frames``)."""
-    from baselines.perception.slam_colmap import ColmapOptions, drop_jumping_frames
+def jump_rule(obs, meta: dict):
+    """The SLAM with the jump rule of docs/perception.md applied, the number of frames it dropped, whether
+    it was applied here (observations written before the rule have no ``jumping_frames``), and the
+    largest offset from the path (:func:`offsets_from_path`, a share of the scene depth) of the frames it
+    kept and of those it dropped (NaN where it ran in ``hcm-perceive``, which keeps no dropped pose)."""
+    from baselines.perception.slam_colmap import ColmapOptions, drop_jumping_frames, offsets_from_path, scene_depth
 
+    depth = scene_depth(obs.slam)
     if "jumping_frames" in meta:
-        return obs.slam, len(meta["jumping_frames"]), False
-    slam, dropped = drop_jumping_frames(obs.slam, max_jump_depth=ColmapOptions().max_jump_depth)
-    return slam, int(dropped.sum()), True
+        slam, n_dropped, here, off_dropped = obs.slam, len(meta["jumping_frames"]), False, float("nan")
+    else:
+        slam, dropped = drop_jumping_frames(obs.slam, max_jump_depth=ColmapOptions().max_jump_depth)
+        n_dropped, here = int(dropped.sum()), True
+        kept = np.flatnonzero(slam.registered)
+        off_dropped = (offsets_from_path(obs.slam.t_wc, kept, np.flatnonzero(dropped)).max() / depth
+                       if n_dropped else float("nan"))
+    kept = np.flatnonzero(slam.registered)
+    off_kept = offsets_from_path(obs.slam.t_wc, kept, kept).max() / depth
+    return slam, n_dropped, here, off_kept, off_dropped
 
 
 #: A camera path shorter than this (m) has no length to share the error by (a pan, a static camera).
@@ -67,7 +79,7 @@ def main() -> None:
     ap.add_argument("--sequences", nargs="*", default=None)
     ap.add_argument("--contrast-sigma", type=float, default=None, help="ColmapOptions.contrast_sigma_px")
     ap.add_argument("--contrast-eps", type=float, default=None, help="ColmapOptions.contrast_eps")
-    ap.add_argument("--mapper", choices=("incremental", "global"), default=None, help="ColmapOptions.mapper")
+    ap.add_argument("--mapper", choices=MAPPERS, default=None, help="ColmapOptions.mapper")
     ap.add_argument("--detect-watermark", action="store_true", default=None,
                     help="ColmapOptions.detect_watermark on (COLMAP's default; off in hcm-perceive)")
     args = ap.parse_args()
@@ -94,20 +106,22 @@ def main() -> None:
                                  colmap_options=ColmapOptions(seed=k, **kw))
         print(f"{args.repeats} run(s) per sequence, COLMAP seeds 0..{args.repeats - 1}\n")
         print("| sequence | camera | frames | path (m) | runs with a model | registered (fewest) | dropped as jumps (most) "
+              "| off the path, kept; dropped (share of the scene depth, largest) "
               "| ATE / path: min, median, max | rotation error (°, mean; median run) "
               "| features, matching, mapping (s, median) |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
         medians, applied_here = [], False
         for name in names:
             seq = ds.sequence(name, person_keys=("frames",))
             heuristic = seq.meta["camera"]["heuristic"]
-            shares, regs, jumps, rot, secs, path = [], [], [], [], [], float("nan")
+            shares, regs, jumps, rot, secs, offs, path = [], [], [], [], [], [], float("nan")
             for k in range(args.repeats):
                 meta = json.loads((obs_root / f"run{k}" / name / "meta.json").read_text())["slam"]
                 if "failed" in meta:
                     continue
                 obs = read_observations(obs_root / f"run{k}" / name, n_frames=seq.n_frames)
-                slam, n_jumps, here = jump_rule(obs, meta)
+                slam, n_jumps, here, off_kept, off_dropped = jump_rule(obs, meta)
+                offs.append((off_kept, off_dropped))
                 applied_here |= here
                 ate, path = ate_share(slam, seq)
                 shares.append(ate / path if path >= MIN_PATH else float("nan"))
@@ -116,7 +130,7 @@ def main() -> None:
                 rot.append(float(rotation_error_deg(slam.R_wc[slam.registered], seq.camera.R_wc[slam.registered]).mean()))
                 secs.append([meta["seconds"][s] for s in ("features", "matching", "mapping")])
             if not shares:
-                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — | — | — |")
+                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — | — | — | — |")
                 continue
             sec = np.median(secs, axis=0)
             if path >= MIN_PATH:
@@ -125,8 +139,10 @@ def main() -> None:
             else:  # a pan or a static camera: no path to divide by, and no spread to fit a scale on
                 err = "— (no path)"
             most = max(jumps, key=lambda j: int(j.rstrip("*")))
+            dropped_offs = [o[1] for o in offs if not np.isnan(o[1])]
+            off = f"{max(o[0] for o in offs):.4f}; " + (f"{max(dropped_offs):.3f}" if dropped_offs else "—")
             print(f"| {name} | {heuristic} | {seq.n_frames} | {path:.2f} | {len(shares)} of {args.repeats} | {min(regs)} "
-                  f"| {most} | {err} | {np.median(rot):.2f} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+                  f"| {most} | {off} | {err} | {np.median(rot):.2f} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
         if applied_here:
             print("\n* observations made before the jump rule (docs/perception.md): the rule is applied here to "
                   "the model they hold, as hcm-perceive now applies it")

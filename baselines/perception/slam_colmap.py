@@ -95,10 +95,9 @@ class ColmapOptions:
     min_model_share: float = 0.5
     #: A registered frame whose centre lies more than this share of the scene depth (the median depth of
     #: the model's point observations) off the line between its kept neighbours is a pose COLMAP got
-    #: wrong (:func:`jumping_frames`) and is not registered. A camera filmed at video rate moves a few
-    #: thousandths of the scene depth a frame (COLMAP's own handheld path of docs/rendering.md: at most
-    #: 0.7% off that line), so 5% leaves a margin of seven; the 300-frame pan of docs/rendering.md had one
-    #: frame 30 scene depths away and a 40-frame plateau 0.2 away, flickering with the right centre.
+    #: wrong (:func:`jumping_frames`) and is not registered. Good COLMAP paths lie 0.3-3.5% of the depth
+    #: off that line (docs/perception.md; ``benchmarks/colmap_slam.py`` prints it); the 300-frame pan of
+    #: docs/rendering.md had one frame 29.6 scene depths away and a 37-frame run at a second centre.
     max_jump_depth: float = 0.05
     num_threads: int = -1
     seed: int = 0
@@ -207,8 +206,9 @@ def jumping_frames(C: np.ndarray, registered: np.ndarray, scene_depth: float, *,
        stands still and then walks away keeps its walk.
     2. **Jumps off the path:** repeatedly drops the registered frame farthest from the line between its
        nearest kept neighbours (from the one neighbour at either end), until every kept frame lies within
-       the tolerance of that line. A single wrong frame (one of that pan's was 30 scene depths away; a
-       dolly zoom's a few tenths) is dropped, and its neighbours, half as far off the line, are kept.
+       the tolerance of that line (:func:`offsets_from_path`). A single wrong frame (one of that pan's
+       was 29.6 scene depths away; a dolly zoom's 0.07-0.11) is dropped, and its neighbours, half as far
+       off the line, are kept.
 
     Args:
         C: ``(T, 3)`` camera centres, valid where ``registered``.
@@ -232,20 +232,34 @@ def jumping_frames(C: np.ndarray, registered: np.ndarray, scene_depth: float, *,
         if np.count_nonzero(fixed) > len(reg) / 2:
             between = (reg > reg[fixed][0]) & (reg < reg[fixed][-1])
             dropped[reg[between & (off_centre > limit)]] = True
-    kept = [f for f in reg if not dropped[f]]
+    kept = reg[~dropped[reg]]
     while len(kept) >= 3:
-        f = np.asarray(kept)
-        prev = np.r_[f[1], f[:-1]]  # the ends compare with their one neighbour
-        nxt = np.r_[f[1:], f[-2]]
-        w = np.where(nxt != prev, (f - prev) / np.where(nxt != prev, nxt - prev, 1), 0.0)[:, None]
-        line = C[prev] + w * (C[nxt] - C[prev])
-        off = np.linalg.norm(C[f] - line, axis=1)
+        off = offsets_from_path(C, kept, kept)
         worst = int(np.argmax(off))
         if off[worst] <= limit:
             break
-        dropped[f[worst]] = True
-        del kept[worst]
+        dropped[kept[worst]] = True
+        kept = np.delete(kept, worst)
     return dropped
+
+
+def offsets_from_path(C: np.ndarray, kept: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Distance ``(len(frames),)`` of each of ``frames``' centres from the line between the nearest
+    ``kept`` frames before and after it (itself left out; the one neighbour at either end): what
+    :func:`jumping_frames` holds against its tolerance.
+
+    Args:
+        C: ``(T, 3)`` camera centres.
+        kept: sorted frame indices of the path, at least one other than any of ``frames``.
+        frames: frame indices to measure.
+    """
+    kept, frames = np.asarray(kept), np.asarray(frames)
+    before = np.searchsorted(kept, frames, side="left") - 1
+    after = np.searchsorted(kept, frames, side="right")
+    prev = kept[np.where(before >= 0, before, np.minimum(after, len(kept) - 1))]
+    nxt = kept[np.where(after < len(kept), after, np.maximum(before, 0))]
+    w = np.where(nxt != prev, (frames - prev) / np.where(nxt != prev, nxt - prev, 1), 0.0)[:, None]
+    return np.linalg.norm(C[frames] - (C[prev] + w * (C[nxt] - C[prev])), axis=1)
 
 
 def check_model_share(n_registered: int, n_frames: int, min_share: float, *, where: Path | str,
