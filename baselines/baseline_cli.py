@@ -1,4 +1,5 @@
-"""``hcm-baseline METHOD --obs OBS --out PRED [--workers N] [--device cpu|cuda] [--force] [--seed S] [flags]``.
+"""``hcm-baseline METHOD --obs OBS --out PRED [--workers N | --scheduler ADDRESS] [--device cpu|cuda] [--force]
+[--seed S] [flags]``.
 
 One subcommand per method of the registry (:data:`baselines.runner.METHODS`); the method's own flags
 follow the common ones. See docs/runner.md.
@@ -21,7 +22,8 @@ def build_parser(methods: dict) -> argparse.ArgumentParser:
 
     ap = ArgumentParser(
         prog=PROG, description="Run a method on observations (hcm-perceive's output) and write its predictions. "
-        "Exit status: 0 done, 2 bad input, 130 interrupted (sequences finished are kept; rerun to go on).")
+        "Exit status: 0 done, 1 sequences lost with their cluster workers, 2 bad input, 130 interrupted "
+        "(sequences finished are kept; rerun to go on).")
     sub = ap.add_subparsers(dest="method", required=True, metavar="METHOD")
     for name, method in methods.items():
         if not isinstance(method, Method):
@@ -31,6 +33,9 @@ def build_parser(methods: dict) -> argparse.ArgumentParser:
         p.add_argument("--obs", required=True, help="observations folder (hcm-perceive's output: seq_XXXXX/ folders)")
         p.add_argument("--out", required=True, help="predictions folder to write (seq_XXXXX.npz, method.json)")
         p.add_argument("--workers", type=int, default=1, help="processes running sequences in parallel (default 1)")
+        p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a running dask.distributed scheduler (tcp://host:8786): each sequence becomes one of "
+                       "its tasks; its workers must read --obs at the same path (docs/scale.md)")
         p.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device (default cpu)")
         p.add_argument("--force", action="store_true", help="redo sequences already in --out (default: skip them)")
         p.add_argument("--seed", type=int, default=0, help="seed given to the method (default 0)")
@@ -39,7 +44,7 @@ def build_parser(methods: dict) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from baselines.runner import MethodUnavailable, RunInterrupted, get_method, registry, run_method
+    from baselines.runner import MethodUnavailable, RunInterrupted, SequencesLost, get_method, registry, run_method
 
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -60,12 +65,19 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser(methods).parse_args(argv)
     method = methods[args.method]
     try:
+        if args.scheduler is not None and args.workers != 1:
+            raise HCMInputError(f"--workers {args.workers} and --scheduler: give one (the cluster's workers run "
+                                "the sequences)")
         options = method.options_from_args(args)
         written = run_method(method, args.obs, args.out, options=options, workers=args.workers, device=args.device,
-                             force=args.force, seed=args.seed, progress=True)
+                             force=args.force, seed=args.seed, progress=True, scheduler=args.scheduler)
     except HCMInputError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
+    except SequencesLost as e:
+        print(f"{PROG}: {e}; the others are written in {args.out}; rerun the same command to make them",
+              file=sys.stderr)
+        return 1
     except RunInterrupted as e:
         print(f"{PROG}: interrupted: {e.done} of {e.total} sequences done in {e.out} (the one running left "
               "nothing); rerun the same command to go on", file=sys.stderr)

@@ -12,9 +12,11 @@ intrinsics), never a dataset, and writes
     OUT/logs/seq_XXXXX.json        a :class:`MethodOutput`'s log
     OUT/method.json                the run's record (and ``OUT/<variant>/method.json``)
 
-Sequences run in ``workers`` spawned processes, which compute; the parent process writes every file
-(atomically), so an interrupted run (Ctrl-C, SIGTERM) keeps the sequences it finished and leaves
-nothing of the one it was on. A rerun skips the sequences already done.
+Sequences run in ``workers`` spawned processes, or as tasks of a ``dask.distributed`` cluster
+(``scheduler``), which compute; the parent process writes every file (atomically), so an interrupted run
+(Ctrl-C, SIGTERM) keeps the sequences it finished and leaves nothing of the one it was on, and a cluster
+worker lost mid-sequence leaves nothing at all (the scheduler runs the task again elsewhere). A rerun
+skips the sequences already done.
 """
 
 from __future__ import annotations
@@ -132,6 +134,15 @@ class RunInterrupted(KeyboardInterrupt):
         self.out, self.done, self.total = out, done, total
 
 
+class SequencesLost(RuntimeError):
+    """Sequences of a ``--scheduler`` run whose task killed every worker that took it (dask's
+    ``KilledWorker``, after its ``allowed-failures`` retries); the other sequences are written."""
+
+    def __init__(self, names: list[str]):
+        super().__init__(f"{len(names)} sequence(s) lost with the workers that ran them: {', '.join(names)}")
+        self.names = names
+
+
 def registry() -> dict[str, str]:
     """:data:`METHODS` with those of the environment variable :data:`METHODS_ENV` added."""
     methods = dict(METHODS)
@@ -240,6 +251,71 @@ def _compute(job: tuple[Method, Any, str, RunContext]) -> tuple[SequencePredicti
     return out.prediction, dict(out.variants), (jsonable(out.log) if out.log else None)
 
 
+def _compute_on_worker(job: tuple[Method, Any, str, RunContext], threads_on_host: dict[str, int]):
+    """:func:`_compute` as a task of a dask worker: torch gets the cores of the worker's machine over the
+    task threads sharing it (:func:`hcm.cluster.cores_per_task`), and they are given back after."""
+    from hcm.cluster import cores_per_task
+
+    threads = cores_per_task(threads_on_host)
+    previous = _set_threads(threads)
+    try:
+        return _compute(job[:3] + (replace(job[3], threads=threads),))
+    finally:
+        if previous is not None:
+            _set_threads(previous)
+
+
+def _check_cluster_device(client: Any, device: str) -> None:
+    """``--device cuda`` on a cluster: every worker must see a GPU (asked of the workers, not of this machine)."""
+    if device != "cuda":
+        return
+
+    def cuda_here() -> bool:
+        try:
+            import torch
+        except ImportError:
+            return False
+        return bool(torch.cuda.is_available())
+
+    lacking = sorted(addr for addr, ok in client.run(cuda_here).items() if not ok)
+    if lacking:
+        raise HCMInputError(f"--device cuda: torch.cuda.is_available() is False on {len(lacking)} worker(s) of "
+                            f"the cluster ({lacking[0]}…); start GPU workers or use --device cpu")
+
+
+def _run_on_cluster(client: Any, jobs: dict[str, tuple], finished: Callable[[str, Any], None]) -> None:
+    """Each job a task of ``client``'s cluster; ``finished(name, result)`` here as each comes back. Task
+    keys carry this run's pid and time so that two runs never share a result. The first failure (after the
+    sequences finished with it are written) cancels what is left and is raised, as with local workers."""
+    import time
+
+    from distributed import as_completed
+
+    from hcm.cluster import threads_by_host
+
+    threads_on_host = threads_by_host(client)
+    stamp = f"{os.getpid()}-{time.time_ns()}"
+    futures = {client.submit(_compute_on_worker, job, threads_on_host, key=f"hcm-baseline-{name}-{stamp}",
+                             pure=False): name for name, job in jobs.items()}
+    from distributed import KilledWorker
+
+    lost: list[str] = []
+    try:
+        for batch in as_completed(futures).batches():
+            for fut in sorted(batch, key=lambda f: (f.status == "error", futures[f])):
+                try:
+                    result = fut.result()
+                except KilledWorker:  # its workers died under it, again and again: the others go on
+                    lost.append(futures[fut])
+                    continue
+                finished(futures[fut], result)
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    if lost:
+        raise SequencesLost(sorted(lost))
+
+
 def find_sequences(obs_dir: Path) -> list[str]:
     """The ``seq_*`` sub-folders of an observations folder, sorted."""
     if not obs_dir.is_dir():
@@ -317,12 +393,14 @@ def _progress(enabled: bool):
 
 def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, options: Any, workers: int = 1,
                device: str = "cpu", force: bool = False, seed: int = 0, progress: bool = True,
-               sequences: list[str] | None = None,
+               sequences: list[str] | None = None, scheduler: str | None = None,
                on_written: Callable[[str], None] | None = None) -> list[str]:
     """Run ``method`` on every ``OBS/seq_*/`` (or only on ``sequences``, names of it) and write ``OUT``
     (module docstring); return the names of the sequences written by this call (those already done are
     skipped unless ``force``). ``on_written(name)`` is called in this process as each sequence's files
-    are in place (a benchmark scores it there, so a long run keeps what it has finished).
+    are in place (a benchmark scores it there, so a long run keeps what it has finished). ``scheduler``
+    (a dask scheduler's address) runs each sequence as a task of that cluster instead of ``workers``
+    local processes; its workers must read ``obs_dir`` at the same path (docs/scale.md).
 
     Bad input raises :class:`~hcm.errors.HCMInputError` (a :class:`~hcm.errors.FormatError` naming the
     file and key where there is one); Ctrl-C or SIGTERM raises :class:`RunInterrupted`.
@@ -334,7 +412,7 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
         raise HCMInputError(f"--device: expected cpu or cuda, got {device!r}")
     if (bad := seed_problem(seed)) is not None:
         raise HCMInputError(bad)
-    if device == "cuda":
+    if device == "cuda" and scheduler is None:
         import torch
 
         if not torch.cuda.is_available():
@@ -351,75 +429,99 @@ def run_method(method: Method, obs_dir: str | Path, out_dir: str | Path, *, opti
     obs_record = read_observations_record(obs_dir)
     record = {"format": RUN_FORMAT, "version": RUN_VERSION, "method": method.name,
               "options": jsonable(method.options_to_dict(options)), "seed": int(seed), "device": device,
-              "workers": int(workers), "hcm_bench_version": _hcm_version(),
+              "workers": int(workers), "scheduler": scheduler, "hcm_bench_version": _hcm_version(),
               "observations": str(obs_dir.resolve()),
               "dataset": None if obs_record is None else obs_record.get("dataset")}
     if not force:
         _check_resume(out / RUN_FILE, record)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in [*out.glob(".seq_*.tmp"), *out.glob("*/.seq_*.tmp")]:  # temporaries of a killed run (SIGKILL)
-        stale.unlink(missing_ok=True)
-    outputs = _Outputs(out, record)
     todo = [n for n in names if force or not (out / f"{n}.npz").exists()]
-    skipped = len(names) - len(todo)
-    if skipped:
-        print(f"hcm-baseline {method.name}: {skipped} of {len(names)} sequences already in {out}, skipped "
-              "(--force redoes them)")
-    outputs.write_records()
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    ctx = RunContext(device=device, seed=int(seed), threads=threads)
-    jobs = {n: (method, options, str(obs_dir / n), ctx) for n in todo}
-    written: list[str] = []
-    with sigterm_as_interrupt(), _progress(progress and bool(todo)) as bar:
-        task = bar.add_task(method.name, total=len(todo)) if bar is not None else None
+    client = None
+    if scheduler is not None and todo:  # before anything is written: a wrong address leaves no OUT behind
+        from hcm.cluster import connect
 
-        def finished(name: str, result) -> None:
-            outputs.write(name, *result)
-            written.append(name)
-            if on_written is not None:
-                on_written(name)
-            if bar is not None:
-                bar.console.log(name)
-                bar.advance(task)
+        client = connect(scheduler)
+    try:
+        if client is not None:
+            _check_cluster_device(client, device)
+        out.mkdir(parents=True, exist_ok=True)
+        for stale in [*out.glob(".seq_*.tmp"), *out.glob("*/.seq_*.tmp")]:  # temporaries of a killed run (SIGKILL)
+            stale.unlink(missing_ok=True)
+        outputs = _Outputs(out, record)
+        skipped = len(names) - len(todo)
+        if skipped:
+            print(f"hcm-baseline {method.name}: {skipped} of {len(names)} sequences already in {out}, skipped "
+                  "(--force redoes them)")
+        outputs.write_records()
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        ctx = RunContext(device=device, seed=int(seed), threads=threads)
+        # absolute: a cluster's workers do not share this process's working directory
+        jobs = {n: (method, options, str(obs_dir.resolve() / n), ctx) for n in todo}
+        written: list[str] = []
+        with sigterm_as_interrupt(), _progress(progress and bool(todo)) as bar:
+            task = bar.add_task(method.name, total=len(todo)) if bar is not None else None
 
-        try:
-            if workers == 1 or len(todo) <= 1:
-                previous = _set_threads(threads)
-                inner = bar.add_task("", total=1, visible=False) if bar is not None else None
-                current = [""]
+            def finished(name: str, result) -> None:
+                outputs.write(name, *result)
+                written.append(name)
+                if on_written is not None:
+                    on_written(name)
+                if bar is not None:
+                    bar.console.log(name)
+                    bar.advance(task)
 
-                def report(part: str, step: int, steps: int, value: float) -> None:
-                    bar.update(inner, description=f"  {current[0]} {part} loss {value:.4g}", completed=step,
-                               total=steps, visible=True)
-
-                # In this process the method may report its inner progress on the bar (not through a pool).
-                local_ctx = replace(ctx, progress=report) if bar is not None else ctx
-                try:
-                    for name in todo:
-                        current[0] = name
-                        finished(name, _compute(jobs[name][:3] + (local_ctx,)))
-                    if bar is not None:
-                        bar.update(inner, visible=False)
-                finally:
-                    if previous is not None:
-                        _set_threads(previous)
-            else:
-                pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn"),
-                                           initializer=_init_worker, initargs=(threads,))
-                try:
-                    pending: dict[Future, str] = {pool.submit(_compute, jobs[n]): n for n in todo}
-                    while pending:
-                        ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-                        # the finished ones first: a failure next to them must not lose them
-                        for fut in sorted(ready, key=lambda f: (f.exception() is not None, pending[f])):
-                            finished(pending.pop(fut), fut.result())
-                except BaseException:
-                    end_pool(pool)
-                    raise
-                pool.shutdown(wait=True)
-        except KeyboardInterrupt:
-            done = sum((out / f"{n}.npz").exists() for n in names)  # the files say, whenever it struck
-            with contextlib.suppress(Exception):
-                outputs.write_records()
-            raise RunInterrupted(out, done, len(names)) from None
+            try:
+                if client is not None:
+                    _run_on_cluster(client, jobs, finished)
+                elif workers == 1 or len(todo) <= 1:
+                    _run_here(jobs, finished, bar, threads)
+                else:
+                    _run_in_pool(jobs, finished, workers, threads)
+            except KeyboardInterrupt:
+                done = sum((out / f"{n}.npz").exists() for n in names)  # the files say, whenever it struck
+                with contextlib.suppress(Exception):
+                    outputs.write_records()
+                raise RunInterrupted(out, done, len(names)) from None
+    finally:
+        if client is not None:
+            client.close()
     return written
+
+
+def _run_here(jobs: dict[str, tuple], finished: Callable[[str, Any], None], bar, threads: int) -> None:
+    """The jobs one after another in this process, where the method may report its inner progress on
+    the bar (not through a pool)."""
+    previous = _set_threads(threads)
+    inner = bar.add_task("", total=1, visible=False) if bar is not None else None
+    current = [""]
+
+    def report(part: str, step: int, steps: int, value: float) -> None:
+        bar.update(inner, description=f"  {current[0]} {part} loss {value:.4g}", completed=step,
+                   total=steps, visible=True)
+
+    try:
+        for name, job in jobs.items():
+            current[0] = name
+            ctx = replace(job[3], progress=report) if bar is not None else job[3]
+            finished(name, _compute(job[:3] + (ctx,)))
+        if bar is not None:
+            bar.update(inner, visible=False)
+    finally:
+        if previous is not None:
+            _set_threads(previous)
+
+
+def _run_in_pool(jobs: dict[str, tuple], finished: Callable[[str, Any], None], workers: int, threads: int) -> None:
+    """The jobs in ``workers`` spawned processes; any exception (Ctrl-C included) ends them for good."""
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
+                               initializer=_init_worker, initargs=(threads,))
+    try:
+        pending: dict[Future, str] = {pool.submit(_compute, job): name for name, job in jobs.items()}
+        while pending:
+            ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+            # the finished ones first: a failure next to them must not lose them
+            for fut in sorted(ready, key=lambda f: (f.exception() is not None, pending[f])):
+                finished(pending.pop(fut), fut.result())
+    except BaseException:
+        end_pool(pool)
+        raise
+    pool.shutdown(wait=True)

@@ -57,17 +57,14 @@ def run_on_cluster(tasks: list[dict], options) -> list[str]:
     """Submit ``tasks`` (those of :func:`generator.dataset.generate_dataset`) to the scheduler at
     ``options.scheduler``; a bar with an ETA per finished sequence. Returns the error lines of the
     sequences that failed. Ctrl-C (or SIGTERM) cancels what is left; complete sequences are kept."""
-    from distributed import Client, as_completed
+    from distributed import as_completed
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from generator.spec import sequence_name
+    from hcm.cluster import connect
     from hcm.signals import sigterm_as_interrupt
 
-    try:
-        client = Client(options.scheduler, timeout="20s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise HCMInputError(f"--scheduler: expected the address of a running dask scheduler (e.g. "
-                            f"tcp://host:8786), got {options.scheduler!r}: {type(exc).__name__}: {exc}") from None
+    client = connect(options.scheduler)
     errors: list[str] = []
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("ETA"), TimeRemainingColumn())

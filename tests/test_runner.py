@@ -293,3 +293,88 @@ def test_hcm_eval_scores_against_the_recorded_dataset(perceived, tmp_path, capsy
     assert eval_main([str(out), "--bootstrap", "10", "--workers", "1"]) == 0
     printed = capsys.readouterr()
     assert f"scoring against {(perceived / 'gt').resolve()}" in printed.err and "**overall**" in printed.out
+
+
+# -- --scheduler: sequences as tasks of a dask.distributed cluster ------------------------------------------
+
+
+@pytest.fixture
+def cluster():
+    """A LocalCluster of two single-threaded worker processes whose scheduler gives up on a task at the
+    first worker that dies under it (``allowed-failures`` 0), so a lost worker shows in one run."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        local = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(local)
+    yield local.scheduler_address, client
+    client.close()
+    local.close()
+
+
+def test_a_cluster_gives_the_local_bytes(sleepy, perceived, cluster, tmp_path):
+    address, _ = cluster
+    for method in (sleepy, get_method("direct")):
+        opts = method.options_from_args(_namespace())
+        here, there = tmp_path / method.name / "here", tmp_path / method.name / "there"
+        run_method(method, perceived / "obs", here, options=opts, progress=False)
+        written = run_method(method, perceived / "obs", there, options=opts, progress=False, scheduler=address)
+        assert sorted(written) == SEQS
+        assert _bytes(here) == _bytes(there) and _bytes(here), method.name
+    record = json.loads((tmp_path / "sleepy" / "there" / "method.json").read_text())
+    assert record["scheduler"] == address and record["sequences"] == SEQS
+    # torch in a task gets the machine's cores over the two task threads that share it
+    log = json.loads((tmp_path / "sleepy" / "there" / "logs" / "seq_00000.json").read_text())
+    assert log["threads"] == max(1, (os.cpu_count() or 1) // 2)
+
+
+def test_a_worker_lost_mid_sequence_costs_that_sequence_and_a_rerun_makes_it(perceived, cluster, tmp_path):
+    address, client = cluster
+    out = tmp_path / "pred"
+    exe = Path(sys.executable).with_name("hcm-baseline")
+    env = {**os.environ, METHODS_ENV: "sleepy=runner_test_methods:SLEEPY",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")]))}
+    argv = [str(exe), "sleepy", "--obs", str(perceived / "obs"), "--out", str(out), "--sleep-on", "seq_00001",
+            "--seconds", "10", "--scheduler", address]
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not all((out / f"{n}.npz").exists() for n in ("seq_00000", "seq_00002")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the run did not get going"
+            time.sleep(0.1)
+        # the other two are done, so the worker still processing is inside seq_00001's sleep: kill it
+        busy = [w for w, keys in client.processing().items() if any("seq_00001" in str(k) for k in keys)]
+        assert len(busy) == 1, client.processing()
+        os.kill(next(iter(client.run(os.getpid, workers=busy).values())), signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1, err
+    assert err.strip().splitlines()[-1] == (f"hcm-baseline: 1 sequence(s) lost with the workers that ran them: "
+                                            f"seq_00001; the others are written in {out}; rerun the same "
+                                            "command to make them"), err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in out.glob("*.npz")) == ["seq_00000.npz", "seq_00002.npz"]
+    assert not list(out.rglob("*seq_00001*")) and not list(out.rglob("*.tmp"))
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed one
+    rerun = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert "2 of 3 sequences already in" in rerun.stdout
+    local = tmp_path / "local"  # the same predictions as a local run (the sleep is no part of them)
+    subprocess.run([*argv[:5], str(local), "--sleep-on", "seq_00001", "--seconds", "0"], env=env, check=True,
+                   capture_output=True, timeout=300)
+    assert _bytes(local) == _bytes(out) and len(_bytes(out)) == 6
+
+
+def test_scheduler_bad_input_exits_2_before_anything_is_written(sleepy, perceived, tmp_path, capsys):
+    out = tmp_path / "pred"
+    base = ["sleepy", "--obs", str(perceived / "obs"), "--out", str(out)]
+    _one_line_exit_2([*base, "--scheduler", "tcp://127.0.0.1:9"], capsys,
+                     "--scheduler: expected the address of a running dask scheduler", "'tcp://127.0.0.1:9'")
+    _one_line_exit_2([*base, "--scheduler", "tcp://127.0.0.1:9", "--workers", "2"], capsys,
+                     "--workers 2 and --scheduler: give one")
+    assert not out.exists()
