@@ -1,6 +1,7 @@
 """COLMAP SLAM (``hcm-perceive --slam colmap``) on a rendered dataset: registered frames, Sim(3)-aligned
-ATE against the camera path length, the camera orientation error, the frames the jump rule dropped, and
-seconds per stage, per sequence; with ``--repeats N`` each
+ATE against the camera path length, the camera orientation error, the frames the jump rule dropped, how
+far the kept frames' rotations leave the slerp of their neighbours (the model's and the true camera's at
+the same frames), and seconds per stage, per sequence; with ``--repeats N`` each
 sequence is mapped N times, since COLMAP's result varies from run to run (the spread is the figure).
 
     python benchmarks/colmap_slam.py DATASET [--obs OBS] [--repeats N] [--sequences seq_00000 ...]
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.perception.slam_colmap import MAPPERS
+from baselines.perception.slam_colmap import MAPPERS, rotation_offsets_from_path
 
 
 def ate_share(slam, seq) -> tuple[float, float]:
@@ -108,13 +109,15 @@ def main() -> None:
         print("| sequence | camera | frames | path (m) | runs with a model | registered (fewest) | dropped as jumps (most) "
               "| off the path, kept; dropped (share of the scene depth, largest) "
               "| ATE / path: min, median, max | rotation error (°, mean; median run) "
+              "| rotation off the path, kept (°, largest: model; true camera) "
               "| features, matching, mapping (s, median) |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         medians, applied_here = [], False
         for name in names:
             seq = ds.sequence(name, person_keys=("frames",))
             heuristic = seq.meta["camera"]["heuristic"]
             shares, regs, jumps, rot, secs, offs, path = [], [], [], [], [], [], float("nan")
+            rot_offs: list[tuple[float, float]] = []
             for k in range(args.repeats):
                 meta = json.loads((obs_root / f"run{k}" / name / "meta.json").read_text())["slam"]
                 if "failed" in meta:
@@ -128,9 +131,12 @@ def main() -> None:
                 regs.append(int(slam.registered.sum()))
                 jumps.append(f"{n_jumps}{'*' if here else ''}")
                 rot.append(float(rotation_error_deg(slam.R_wc[slam.registered], seq.camera.R_wc[slam.registered]).mean()))
+                kept = np.flatnonzero(slam.registered)
+                rot_offs.append(tuple(float(np.degrees(rotation_offsets_from_path(R, kept, kept).max()))
+                                      for R in (slam.R_wc, seq.camera.R_wc)))
                 secs.append([meta["seconds"][s] for s in ("features", "matching", "mapping")])
             if not shares:
-                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — | — | — | — |")
+                print(f"| {name} | {heuristic} | {seq.n_frames} | — | 0 of {args.repeats} | — | — | — | — | — | — | — |")
                 continue
             sec = np.median(secs, axis=0)
             if path >= MIN_PATH:
@@ -142,7 +148,9 @@ def main() -> None:
             dropped_offs = [o[1] for o in offs if not np.isnan(o[1])]
             off = f"{max(o[0] for o in offs):.4f}; " + (f"{max(dropped_offs):.3f}" if dropped_offs else "—")
             print(f"| {name} | {heuristic} | {seq.n_frames} | {path:.2f} | {len(shares)} of {args.repeats} | {min(regs)} "
-                  f"| {most} | {off} | {err} | {np.median(rot):.2f} | {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
+                  f"| {most} | {off} | {err} | {np.median(rot):.2f} "
+                  f"| {max(o[0] for o in rot_offs):.2f}; {max(o[1] for o in rot_offs):.2f} "
+                  f"| {sec[0]:.0f}, {sec[1]:.0f}, {sec[2]:.0f} |")
         if applied_here:
             print("\n* observations made before the jump rule (docs/perception.md): the rule is applied here to "
                   "the model they hold, as hcm-perceive now applies it")

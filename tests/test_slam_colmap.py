@@ -18,7 +18,9 @@ from baselines.perception.slam_colmap import (
     jumping_frames,
     scene_depth,
     local_contrast,
+    offsets_from_path,
     person_mask,
+    rotation_offsets_from_path,
     to_colmap_pixels,
 )
 from evaluation.metrics import ate, path_length
@@ -85,6 +87,13 @@ def test_colmap_options_name_a_known_mapper():
     assert ColmapOptions().mapper in MAPPERS and not ColmapOptions().detect_watermark
     with pytest.raises(HCMInputError, match=r"ColmapOptions.mapper: expected one of incremental, global, got 'glomap'"):
         ColmapOptions(mapper="glomap")
+    from baselines.perception.perceive import colmap_source
+
+    # meta.json's source line names the mapper that ran (it said "incremental" under GLOMAP before)
+    assert "global mapping (GLOMAP)" in colmap_source(ColmapOptions())
+    assert "incremental mapping" in colmap_source(ColmapOptions(mapper="incremental", contrast_sigma_px=0))
+    assert "contrast-normalised" in colmap_source(ColmapOptions())
+    assert "contrast" not in colmap_source(ColmapOptions(contrast_sigma_px=0))
 
 
 def test_fill_unregistered_interpolates_and_holds():
@@ -128,6 +137,26 @@ def test_a_pose_that_jumps_off_the_path_is_dropped():
     assert np.flatnonzero(jumping_frames(bad, unreg, depth, max_jump_depth=limit)).tolist() == [0, 299]
     with pytest.raises(ValueError, match="positive scene depth"):
         jumping_frames(C, reg, 0.0, max_jump_depth=limit)
+
+
+def test_offsets_from_the_path_of_centres_and_rotations():
+    """Zero on a path the interpolation follows (a line; a constant turn, across a gap), the size of a
+    displacement or a turn put on one frame, measured against its kept neighbours (the end frames against
+    their one neighbour)."""
+    T = 40
+    C = np.linspace([0.0, 0.0, 0.0], [3.9, 0.0, 0.0], T)
+    R = axis_angle_to_matrix(np.outer(np.arange(T) * 0.02, [0.0, 0.0, 1.0]))  # 0.02 rad a frame about z
+    kept = np.delete(np.arange(T), [10, 11, 12])  # a gap: 9 and 13 are neighbours
+    np.testing.assert_allclose(offsets_from_path(C, kept, kept[1:-1]), 0.0, atol=1e-12)
+    np.testing.assert_allclose(rotation_offsets_from_path(R, kept, np.arange(1, T - 1)), 0.0, atol=1e-7)  # arccos near 0
+    C2, R2 = C.copy(), R.copy()
+    C2[20] += [0.0, 0.3, 0.4]
+    R2[20] = R2[20] @ axis_angle_to_matrix(np.array([0.1, 0.0, 0.0]))  # 0.1 rad about the camera's x
+    np.testing.assert_allclose(offsets_from_path(C2, kept, [19, 20, 21]), [0.25, 0.5, 0.25], atol=1e-12)
+    off = rotation_offsets_from_path(R2, kept, [11, 20, 21])
+    assert off[0] < 1e-7 and abs(off[1] - 0.1) < 1e-9 and 0.04 < off[2] < 0.06  # 21: half of it, from 20 and 22
+    # the first frame against its one neighbour: the turn of one step
+    np.testing.assert_allclose(rotation_offsets_from_path(R, kept, [0]), [0.02], atol=1e-9)
 
 
 def test_a_fixed_camera_that_the_mapper_moves_is_held():

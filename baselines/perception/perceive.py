@@ -34,8 +34,12 @@ from hcm.io.validate import check_out_folder
 
 STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
 SLAM_MODES = ("simulated", "colmap")
-COLMAP_SOURCE = ("COLMAP (pycolmap): SIFT, sequential matching, incremental mapping; intrinsics fixed; "
-                 "features on people masked with the track boxes; arbitrary scale")
+def colmap_source(options: ColmapOptions) -> str:
+    """``meta.json``'s ``slam.source`` line for COLMAP run with ``options`` (its mapper named)."""
+    mapper = "global mapping (GLOMAP)" if options.mapper == "global" else f"{options.mapper} mapping"
+    return (f"COLMAP (pycolmap): SIFT, sequential matching, {mapper}; intrinsics fixed; features on people "
+            "masked with the track boxes; arbitrary scale"
+            + ("; frames locally contrast-normalised before SIFT" if options.contrast_sigma_px > 0 else ""))
 
 
 def _rng(seed: int, index: int, stream: int, person: int = 0) -> np.random.Generator:
@@ -113,8 +117,7 @@ def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset =
     if slam == "colmap":
         options = colmap_options or ColmapOptions(seed=int(seed))
         work = work_dir if work_dir is not None else Path(tempfile.mkdtemp(prefix="hcm-colmap-"))
-        source = COLMAP_SOURCE + ("; frames locally contrast-normalised before SIFT" if options.contrast_sigma_px > 0 else "")
-        slam_meta = {"source": source, "options": options.to_dict()}
+        slam_meta = {"source": colmap_source(options), "options": options.to_dict()}
         try:
             slam_obs, report = _colmap_slam(seq, tracks, seq_dir, Path(work), options)
             slam_meta.update(report, unregistered_frames=[int(t) for t in np.flatnonzero(~slam_obs.registered)],

@@ -243,6 +243,18 @@ def jumping_frames(C: np.ndarray, registered: np.ndarray, scene_depth: float, *,
     return dropped
 
 
+def _path_neighbours(kept: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each of ``frames``: the nearest ``kept`` frames before and after it (itself left out; the one
+    neighbour at either end) and its share ``(len(frames), 1)`` of the way from the first to the second."""
+    kept, frames = np.asarray(kept), np.asarray(frames)
+    before = np.searchsorted(kept, frames, side="left") - 1
+    after = np.searchsorted(kept, frames, side="right")
+    prev = kept[np.where(before >= 0, before, np.minimum(after, len(kept) - 1))]
+    nxt = kept[np.where(after < len(kept), after, np.maximum(before, 0))]
+    w = np.where(nxt != prev, (frames - prev) / np.where(nxt != prev, nxt - prev, 1), 0.0)[:, None]
+    return prev, nxt, w
+
+
 def offsets_from_path(C: np.ndarray, kept: np.ndarray, frames: np.ndarray) -> np.ndarray:
     """Distance ``(len(frames),)`` of each of ``frames``' centres from the line between the nearest
     ``kept`` frames before and after it (itself left out; the one neighbour at either end): what
@@ -253,13 +265,27 @@ def offsets_from_path(C: np.ndarray, kept: np.ndarray, frames: np.ndarray) -> np
         kept: sorted frame indices of the path, at least one other than any of ``frames``.
         frames: frame indices to measure.
     """
-    kept, frames = np.asarray(kept), np.asarray(frames)
-    before = np.searchsorted(kept, frames, side="left") - 1
-    after = np.searchsorted(kept, frames, side="right")
-    prev = kept[np.where(before >= 0, before, np.minimum(after, len(kept) - 1))]
-    nxt = kept[np.where(after < len(kept), after, np.maximum(before, 0))]
-    w = np.where(nxt != prev, (frames - prev) / np.where(nxt != prev, nxt - prev, 1), 0.0)[:, None]
+    prev, nxt, w = _path_neighbours(kept, frames)
     return np.linalg.norm(C[frames] - (C[prev] + w * (C[nxt] - C[prev])), axis=1)
+
+
+def rotation_offsets_from_path(R_wc: np.ndarray, kept: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Angle ``(len(frames),)`` in radians between each of ``frames``' orientation and the slerp between
+    the nearest ``kept`` frames before and after it (as :func:`offsets_from_path` for the centres): how
+    far a frame's rotation leaves the path of the others (docs/perception.md, "Rotations off the path").
+
+    Args:
+        R_wc: ``(T, 3, 3)`` camera-to-world rotations.
+        kept: sorted frame indices of the path, at least one other than any of ``frames``.
+        frames: frame indices to measure.
+    """
+    from hcm.geometry import axis_angle_to_matrix, matrix_to_axis_angle, rotation_angle
+
+    prev, nxt, w = _path_neighbours(kept, frames)
+    R_prev = R_wc[prev]
+    step = matrix_to_axis_angle(np.einsum("nji,njk->nik", R_prev, R_wc[nxt]))  # R_prev^T R_next
+    R_path = np.einsum("nij,njk->nik", R_prev, axis_angle_to_matrix(w * step))
+    return rotation_angle(np.einsum("nji,njk->nik", R_path, R_wc[np.asarray(frames)]))
 
 
 def check_model_share(n_registered: int, n_frames: int, min_share: float, *, where: Path | str,
