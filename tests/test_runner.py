@@ -327,6 +327,17 @@ def test_a_cluster_gives_the_local_bytes(sleepy, perceived, cluster, tmp_path):
     # torch in a task gets the machine's cores over the two task threads that share it
     log = json.loads((tmp_path / "sleepy" / "there" / "logs" / "seq_00000.json").read_text())
     assert log["threads"] == max(1, (os.cpu_count() or 1) // 2)
+    # a bad observation file read on a worker: its FormatError comes back as it was raised, nothing of it written
+    obs = tmp_path / "obs"
+    shutil.copytree(perceived / "obs", obs)
+    path = obs / "seq_00001" / "intrinsics.npz"
+    data = dict(load_npz(path))
+    data["K"] = np.where(np.arange(len(data["K"]))[:, None, None] == 3, np.inf, data["K"])
+    atomic.write_npz(path, data)
+    with pytest.raises(FormatError, match=r"intrinsics.npz: key 'K': expected finite values, got 9 NaN/inf"):
+        run_method(sleepy, obs, tmp_path / "bad", options=sleepy.options_from_args(_namespace()), progress=False,
+                   scheduler=address)
+    assert not (tmp_path / "bad" / "seq_00001.npz").exists()
 
 
 def test_a_worker_lost_mid_sequence_costs_that_sequence_and_a_rerun_makes_it(perceived, cluster, tmp_path):
