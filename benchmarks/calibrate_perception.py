@@ -12,7 +12,7 @@ max of each column, and the table of every sequence). ``--metric-slam`` adds the
 metric SLAM``: the same noise with the SLAM's unit set to one metre (``slam_scale_log_std = 0``), which
 shows what the scale gauge alone does to each column (docs/perception.md). ``--colmap`` adds the COLMAP row: the same direct
 baseline on ``--slam colmap`` cameras (``paper`` noise on the people), the sequences where COLMAP made no
-model counted and named and left out of that row. With ``--work`` everything is kept there and a rerun
+model counted and named and left out of that row (its per-sequence table printed too). With ``--work`` everything is kept there and a rerun
 reuses the observations already written (COLMAP's take minutes a sequence).
 """
 
@@ -157,8 +157,8 @@ def main() -> None:
             failed: list[str] = []
             if args.colmap:
                 t0 = time.perf_counter()
-                report, failed = score(dataset, work, preset="paper", seed=args.seed, slam="colmap")
-                rows["paper, COLMAP"] = report.overall
+                reports["paper, COLMAP"], failed = score(dataset, work, preset="paper", seed=args.seed, slam="colmap")
+                rows["paper, COLMAP"] = reports["paper, COLMAP"].overall
                 print(f"{dataset}: paper, COLMAP: {time.perf_counter() - t0:.0f} s")
             print_table(f"{dataset}: {len(ds.sequence_names)} sequences, {frames} frames; perception seed {args.seed}; "
                         f"tolerance ±{tol:.0%}", rows, tol)
@@ -167,8 +167,10 @@ def main() -> None:
                       f"(left out of its row): {', '.join(failed)}")
             elif args.colmap:
                 print(f"\nCOLMAP made a model of every sequence ({len(ds.sequence_names)})")
-            if "paper" in reports:
-                print_spread(reports["paper"])
+            for name in ("paper", "paper, COLMAP"):
+                if name in reports:
+                    print(f"\nPer sequence, `{name}`:")
+                    print_spread(reports[name])
 
 
 if __name__ == "__main__":
