@@ -8,6 +8,7 @@ numbers come from the sequences' own files, nothing is typed in by hand.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections import Counter
 from pathlib import Path
@@ -83,22 +84,50 @@ def datasheet_text(out: Path, config, metas: list[dict]) -> str:
         "only with --garments, hair as meshes only with --hair, no cloth simulation); "
         "procedural motions are less varied than captured ones; preview renders use Blender's Workbench "
         "engine (no cast shadows).", "",
+        f"## Contact sheet ({_sheet_caption(metas)})", "",
         "![contact sheet](contact_sheet.png)", "",
     ]
     return "\n".join(lines)
 
 
-def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width: int = 320,
-                  frames_per_sequence: int = 1, max_sequences: int = 24, outline: bool = True) -> np.ndarray:
-    """A grid ``(H, W, 3)`` uint8 of frames from the sequences (middle frame, or several evenly spread),
-    each person's mask outline drawn in a colour of its own, so misaligned ground truth shows. Sequences
-    without RGB frames (``--no-rgb``) show their instance masks instead."""
+#: The dataset's contact sheet shows every sequence up to this many; a larger dataset shows this many, of
+#: varied scene families and cameras (:func:`sheet_sequences`), and its datasheet says so.
+SHEET_MAX = 36
+
+
+def sheet_sequences(metas: list[dict]) -> list[dict]:
+    """The sequences of the dataset's contact sheet: all of them up to :data:`SHEET_MAX`, else
+    :func:`diverse`'s choice of that many."""
+    return list(metas) if len(metas) <= SHEET_MAX else diverse(metas, SHEET_MAX)
+
+
+def sheet_columns(n: int) -> int:
+    """Columns of a grid of ``n`` tiles: from the square's (``ceil(sqrt(n))``) to two more, the one that
+    leaves the fewest empty cells (the fewest columns on a tie): 25 tiles are 5 x 5, 24 are 6 x 4, 12 are
+    4 x 3, 3 are one row."""
+    first = max(1, math.ceil(math.sqrt(n)))
+    return min(range(first, first + 3), key=lambda c: (-(-n // c) * c - n, c))
+
+
+def _sheet_caption(metas: list[dict]) -> str:
+    shown = len(sheet_sequences(metas))
+    which = (f"all {shown} sequences" if shown == len(metas) else
+             f"{shown} of the {len(metas)} sequences, of varied scene families and cameras")
+    return f"{which}, the middle frame of each, every person's mask outlined"
+
+
+def contact_sheet(out: Path, metas: list[dict], *, columns: int | None = None, tile_width: int = 320,
+                  frames_per_sequence: int = 1, outline: bool = True) -> np.ndarray:
+    """A grid ``(H, W, 3)`` uint8 of frames from each of ``metas``' sequences (middle frame, or several
+    evenly spread), each person's mask outline drawn in a colour of its own, so misaligned ground truth
+    shows; ``columns`` by default :func:`sheet_columns` of the tiles. Sequences without RGB frames
+    (``--no-rgb``) show their instance masks instead."""
     from PIL import Image, ImageDraw
 
     from generator.pipeline import has_rgb
 
     tiles = []
-    for m in metas[:max_sequences]:
+    for m in metas:
         T = m["n_frames"]
         picks = np.linspace(0, T - 1, frames_per_sequence + 2)[1:-1].round().astype(int)
         for f in picks:
@@ -125,7 +154,7 @@ def contact_sheet(out: Path, metas: list[dict], *, columns: int = 4, tile_width:
     if not tiles:
         return np.zeros((8, 8, 3), np.uint8)
     h = max(t.shape[0] for t in tiles)
-    columns = min(columns, len(tiles))  # one sequence: one tile wide, not three empty ones beside it
+    columns = sheet_columns(len(tiles)) if columns is None else min(columns, len(tiles))
     rows = -(-len(tiles) // columns)
     sheet = np.zeros((rows * h, columns * tile_width, 3), np.uint8)
     for k, t in enumerate(tiles):
@@ -154,7 +183,7 @@ def write_datasheet(out: Path, config, metas: list[dict]) -> None:
 
     write_text(out / "DATASHEET.md", datasheet_text(out, config, metas))
     tmp = out / ".contact_sheet.tmp.png"
-    Image.fromarray(contact_sheet(out, metas)).save(tmp)
+    Image.fromarray(contact_sheet(out, sheet_sequences(metas))).save(tmp)
     tmp.replace(out / "contact_sheet.png")
 
 

@@ -48,6 +48,11 @@ def test_generated_dataset_passes_hcm_check(dataset):
     assert len(ds.sequence_names) == 3
     for f in ("DATASHEET.md", "contact_sheet.png"):
         assert (dataset / f).is_file()
+    from PIL import Image
+
+    with Image.open(dataset / "contact_sheet.png") as sheet:  # the three sequences in one row of 320-px tiles
+        assert sheet.size[0] == 3 * 320
+    assert "## Contact sheet (all 3 sequences" in (dataset / "DATASHEET.md").read_text()
     for name in ds.sequence_names:
         for f in ("spec.json", "scene.usdc", "camera_tum.txt", "meta.json", STATIC_SCENE_FILE):
             assert (dataset / name / f).is_file()
