@@ -209,6 +209,37 @@ def test_drop_jumping_frames_unregisters_and_refills():
     assert same is out and not none.any()
 
 
+def test_monocular_unit_sets_the_first_frames_depth_to_one_and_keeps_every_projection():
+    from hcm.camera import CameraTrajectory
+    from hcm.geometry import axis_angle_to_matrix
+    from hcm.io.observations import Slam
+
+    from baselines.perception.slam_colmap import monocular_unit
+
+    rng = np.random.default_rng(3)
+    T = 20
+    R_wc = axis_angle_to_matrix(rng.normal(0.0, 0.05, (T, 3)))
+    C = np.stack([0.3 * np.arange(T), np.zeros(T), np.zeros(T)], -1)  # 0.3 units a frame
+    points = rng.uniform([-5.0, -3.0, 30.0], [5.0, 3.0, 50.0], (40, 3))  # 30-50 units away
+    point_obs = np.array([[f, p, 0.0, 0.0] for f in range(T) for p in range(40)])
+    registered = np.ones(T, dtype=bool)
+    registered[0] = False  # the unit is set by the first 8 *registered* frames: 1-8
+    slam = Slam.from_trajectory(CameraTrajectory.from_camera_to_world(R_wc, C), points, point_obs, registered)
+    out, k = monocular_unit(slam, frames=8)
+    traj, new = slam.trajectory, out.trajectory
+    f, p = point_obs[:, 0].astype(int), point_obs[:, 1].astype(int)
+    cam_old = np.einsum("nij,nj->ni", traj.R_cw[f], points[p]) + traj.t_cw[f]
+    cam_new = np.einsum("nij,nj->ni", new.R_cw[f], out.points[p]) + new.t_cw[f]
+    first = (f >= 1) & (f <= 8)
+    assert np.median(cam_new[first, 2]) == pytest.approx(1.0) and k == pytest.approx(1 / np.median(cam_old[first, 2]))
+    np.testing.assert_allclose(cam_new[:, :2] / cam_new[:, 2:], cam_old[:, :2] / cam_old[:, 2:], atol=1e-12)
+    np.testing.assert_allclose(out.R_wc, slam.R_wc) and np.testing.assert_allclose(out.t_wc, k * slam.t_wc)
+    assert out.registered is slam.registered and out.point_obs is slam.point_obs
+    # no observation: nothing to set the unit by
+    bare = Slam.from_trajectory(traj, points, point_obs[:0], registered)
+    assert monocular_unit(bare, frames=8) == (bare, 1.0)
+
+
 # Sequence 2 of the default seed's 6-sequence benchmark dataset (`--shard 2/6` makes it alone): a handheld
 # camera walking 1.4 m in a textured street (docs/perception.md: ATE 0.1% of the path in both runs of
 # benchmarks/colmap_slam.py). The arc clip this test used before looks at a dark building wall, which

@@ -99,6 +99,10 @@ class ColmapOptions:
     #: off that line (docs/perception.md; ``benchmarks/colmap_slam.py`` prints it); the 300-frame pan of
     #: docs/rendering.md had one frame 29.6 scene depths away and a 37-frame run at a second centre.
     max_jump_depth: float = 0.05
+    #: The model's unit is set as monocular SLAM sets it (DROID-SLAM's 8 warm-up keyframes, DPVO): the
+    #: median depth of the point observations in the first ``unit_frames`` registered frames is 1, the
+    #: convention the simulated SLAM models (:func:`monocular_unit`); 0 keeps COLMAP's own unit.
+    unit_frames: int = 8
     num_threads: int = -1
     seed: int = 0
 
@@ -443,6 +447,8 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
                       where=Path(rgb_paths[0]).parent)
     slam, jumped = drop_jumping_frames(_slam_from_reconstruction(best, T), max_jump_depth=options.max_jump_depth)
     report["jumping_frames"] = [int(f) for f in np.flatnonzero(jumped)]
+    if options.unit_frames > 0:
+        slam, report["unit_scale"] = monocular_unit(slam, frames=options.unit_frames)
     check_model_share(int(slam.registered.sum()), T, options.min_model_share, where=Path(rgb_paths[0]).parent,
                       after=f"dropping {int(jumped.sum())} frames whose pose jumps off the path")
     report["registered"] = int(slam.registered.sum())
@@ -458,6 +464,29 @@ def scene_depth(slam: Slam) -> float:
     traj = slam.trajectory
     f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
     return float(np.median(np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]))
+
+
+def monocular_unit(slam: Slam, *, frames: int) -> tuple[Slam, float]:
+    """``slam`` scaled about its origin so that the median depth of the point observations in its first
+    ``frames`` registered frames is 1 (all its observations where those frames have none), the unit a
+    monocular SLAM sets; and the factor applied (1.0 where there is no positive depth to set it by).
+    Rotations, registration and every point's projection are unchanged.
+
+    COLMAP's own unit is its mapper's choice (the first frames of GLOMAP's models of the default
+    benchmark were 1.9 to 991 units deep, docs/perception.md), which the columns that cannot fit a scale
+    (W-MPJPE, W-RJE; the ATE of a camera that does not travel) would carry.
+    """
+    traj = slam.trajectory
+    f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
+    depth = np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]
+    registered = np.ones(len(traj.R_cw), bool) if slam.registered is None else np.asarray(slam.registered, bool)
+    first = np.isin(f, np.flatnonzero(registered)[:frames])
+    unit = float(np.median(depth[first] if first.any() else depth)) if len(depth) else float("nan")
+    if not (np.isfinite(unit) and unit > 0):
+        return slam, 1.0
+    k = 1.0 / unit
+    return Slam(R_wc=slam.R_wc, t_wc=slam.t_wc * k, points=slam.points * k, point_obs=slam.point_obs,
+                registered=slam.registered), k
 
 
 def drop_jumping_frames(slam: Slam, *, max_jump_depth: float) -> tuple[Slam, np.ndarray]:
