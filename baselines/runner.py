@@ -286,10 +286,12 @@ def _check_cluster_device(client: Any, device: str) -> None:
 def _run_on_cluster(client: Any, jobs: dict[str, tuple], finished: Callable[[str, Any], None]) -> None:
     """Each job a task of ``client``'s cluster; ``finished(name, result)`` here as each comes back. Task
     keys carry this run's pid and time so that two runs never share a result. The first failure (after the
-    sequences finished with it are written) cancels what is left and is raised, as with local workers."""
+    sequences finished with it are written) cancels what is left and is raised, as with local workers; a
+    task dask gave up on because its workers died (``KilledWorker``) is not a failure of the method: the
+    others go on, and :class:`SequencesLost` names it at the end."""
     import time
 
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
 
     from hcm.cluster import threads_by_host
 
@@ -297,8 +299,6 @@ def _run_on_cluster(client: Any, jobs: dict[str, tuple], finished: Callable[[str
     stamp = f"{os.getpid()}-{time.time_ns()}"
     futures = {client.submit(_compute_on_worker, job, threads_on_host, key=f"hcm-baseline-{name}-{stamp}",
                              pure=False): name for name, job in jobs.items()}
-    from distributed import KilledWorker
-
     lost: list[str] = []
     try:
         for batch in as_completed(futures).batches():
