@@ -99,6 +99,20 @@ def print_table(title: str, rows: dict[str, dict], tolerance: float | None) -> N
                   f"({'—' if v is None else f'{v - 1:+.1%}'}; {verdict} ±{tolerance:.0%})")
 
 
+def print_colmap_units(obs: Path) -> None:
+    """How deep COLMAP's own unit made each model's first frames (the inverse of ``meta.json``'s
+    ``slam.unit_scale``, the factor :func:`baselines.perception.slam_colmap.monocular_unit` applied)."""
+    depths = {}
+    for meta_file in sorted(obs.glob("seq_*/meta.json")):
+        scale = json.loads(meta_file.read_text())["slam"].get("unit_scale")
+        if scale:
+            depths[meta_file.parent.name] = 1.0 / scale
+    if depths:
+        lo, hi = min(depths, key=depths.get), max(depths, key=depths.get)
+        print(f"\nCOLMAP's own unit: the first frames {depths[lo]:.1f} ({lo}) to {depths[hi]:.1f} ({hi}) of its "
+              f"units deep, over the {len(depths)} models in the monocular unit")
+
+
 def print_spread(report) -> None:
     """Every sequence's figures, and the min, median and max of each column over the sequences."""
     from evaluation.evaluate import pooled_means
@@ -167,6 +181,8 @@ def main() -> None:
                       f"(left out of its row): {', '.join(failed)}")
             elif args.colmap:
                 print(f"\nCOLMAP made a model of every sequence ({len(ds.sequence_names)})")
+            if args.colmap:
+                print_colmap_units(work / "obs_paper_colmap")
             for name in ("paper", "paper, COLMAP"):
                 if name in reports:
                     print(f"\nPer sequence, `{name}`:")

@@ -31,6 +31,7 @@ def main() -> None:
     seqs = sorted(p for p in args.dataset.glob("seq_*") if (p / "render_log.json").is_file()
                   and p.name not in args.exclude)
     cpu = wall_cpu = 0.0
+    per_sequence: list[float] = []
     print("| sequence | scene | camera | people | worker s | in render calls s | CPU cores busy | scene.usdc MB |")
     print("|---|---|---|---|---|---|---|---|")
     for seq in seqs:
@@ -48,8 +49,9 @@ def main() -> None:
         size += sum(f.stat().st_size for f in seq.rglob("*") if f.is_file())
         n_frames += meta["n_frames"]
         n_people += len(meta["people"])
+        per_sequence.append(sum(timings.get(k, 0.0) for k in STAGES))
         print(f"| {seq.name} | {meta['scene_family']} | {meta['camera']['heuristic']} | {len(meta['people'])} | "
-              f"{sum(timings.get(k, 0.0) for k in STAGES):.0f} | {timings['render_calls']:.0f} | {cores} | "
+              f"{per_sequence[-1]:.0f} | {timings['render_calls']:.0f} | {cores} | "
               f"{usd / 1e6:.0f} |")
     if not seqs:
         print("no sequence with a render_log.json")
@@ -58,6 +60,8 @@ def main() -> None:
     print(f"\n{len(seqs)} sequences, {n_frames} frames, {n_people} people; {size / 1e9:.1f} GB "
           f"(scene.usdc {usd_size / 1e9:.1f} GB)")
     print("worker seconds by stage: " + ", ".join(f"{k} {v:.0f}" for k, v in totals.items()))
+    print(f"worker seconds a sequence: {min(per_sequence):.0f} to {max(per_sequence):.0f}, mean "
+          f"{wall / len(seqs):.0f}; {n_frames / wall:.2f} frames/s per worker")
     print(f"outside Blender's render calls: {1 - totals['render_calls'] / wall:.1%} of the worker time; "
           f"{totals['render_outside_calls'] / totals['render']:.1%} within the render loop")
     if wall_cpu:

@@ -338,6 +338,11 @@ def test_a_cluster_gives_the_local_bytes(sleepy, perceived, cluster, tmp_path):
         run_method(sleepy, obs, tmp_path / "bad", options=sleepy.options_from_args(_namespace()), progress=False,
                    scheduler=address)
     assert not (tmp_path / "bad" / "seq_00001.npz").exists()
+    # --device cuda is asked of the cluster's workers (CPU-only here), before anything is written
+    with pytest.raises(HCMInputError, match=r"--device cuda: torch.cuda.is_available\(\) is False on 2 worker"):
+        run_method(sleepy, obs, tmp_path / "gpu", options=sleepy.options_from_args(_namespace()), progress=False,
+                   device="cuda", scheduler=address)
+    assert not (tmp_path / "gpu").exists()
 
 
 def test_a_worker_lost_mid_sequence_costs_that_sequence_and_a_rerun_makes_it(perceived, cluster, tmp_path):

@@ -34,11 +34,15 @@ from hcm.io.validate import check_out_folder
 
 STREAM_KEYPOINTS, STREAM_BODIES, STREAM_TRACKS, STREAM_SLAM, STREAM_BOXES = 1, 2, 3, 4, 5
 SLAM_MODES = ("simulated", "colmap")
+
+
 def colmap_source(options: ColmapOptions) -> str:
-    """``meta.json``'s ``slam.source`` line for COLMAP run with ``options`` (its mapper named)."""
+    """``meta.json``'s ``slam.source`` line for COLMAP run with ``options`` (its mapper and unit named)."""
     mapper = "global mapping (GLOMAP)" if options.mapper == "global" else f"{options.mapper} mapping"
+    unit = (f"unit: the first {options.unit_frames} registered frames' scene depth" if options.unit_frames > 0
+            else "COLMAP's own scale")
     return (f"COLMAP (pycolmap): SIFT, sequential matching, {mapper}; intrinsics fixed; features on people "
-            "masked with the track boxes; arbitrary scale"
+            f"masked with the track boxes; {unit}"
             + ("; frames locally contrast-normalised before SIFT" if options.contrast_sigma_px > 0 else ""))
 
 

@@ -7,14 +7,16 @@ The boundary conventions live here and nowhere else:
 - COLMAP's pixel origin is the corner of the top-left pixel (its centre is (0.5, 0.5)); docs/conventions.md
   puts pixel centres at integers. Principal points go in with +0.5 and observations come out with -0.5.
 - COLMAP's world is arbitrary in scale, orientation and origin. The result is re-expressed in the
-  first camera's frame (docs/formats.md: ``x_slam = R_cw[0] x + t_cw[0]``), scale left as COLMAP found it.
+  first camera's frame (docs/formats.md: ``x_slam = R_cw[0] x + t_cw[0]``) and, by default, in the unit a
+  monocular SLAM sets (:func:`monocular_unit`: the first frames' scene depth is 1).
 
 A sequence COLMAP builds no model of raises :class:`ColmapFailed`: structure from motion needs
 parallax, which a panning or static camera (a fixed centre) does not give. Frames COLMAP does not
 register (in the largest model), and those whose pose jumps off the path (:func:`jumping_frames`), get a
 pose interpolated between the nearest registered frames (slerp of the orientation, linear in the
-centre; held before the first and after the last) and ``registered[t] = False``. COLMAP's results vary from run to run even with its seed set and
-one thread (RANSAC, the mapper's choices), so the observations it gives are not byte-repeatable.
+centre; held before the first and after the last) and ``registered[t] = False``. COLMAP's results vary
+from run to run even with its seed set and one thread (RANSAC, the mapper's choices), so the
+observations it gives are not byte-repeatable.
 """
 
 from __future__ import annotations
@@ -456,14 +458,19 @@ def run_colmap(rgb_paths: Sequence[Path], K: np.ndarray, boxes: Sequence[np.ndar
     return slam, report
 
 
+def _observation_depths(slam: Slam) -> tuple[np.ndarray, np.ndarray]:
+    """The frame ``(M,)`` and the camera-frame depth ``(M,)`` of each of ``slam``'s point observations."""
+    traj = slam.trajectory
+    f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
+    return f, np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]
+
+
 def scene_depth(slam: Slam) -> float:
     """The median camera-frame depth of ``slam``'s point observations (its scale of distances); NaN
     without observations."""
     if len(slam.point_obs) == 0:
         return float("nan")
-    traj = slam.trajectory
-    f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
-    return float(np.median(np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]))
+    return float(np.median(_observation_depths(slam)[1]))
 
 
 def monocular_unit(slam: Slam, *, frames: int) -> tuple[Slam, float]:
@@ -476,10 +483,8 @@ def monocular_unit(slam: Slam, *, frames: int) -> tuple[Slam, float]:
     benchmark were 1.9 to 991 units deep, docs/perception.md), which the columns that cannot fit a scale
     (W-MPJPE, W-RJE; the ATE of a camera that does not travel) would carry.
     """
-    traj = slam.trajectory
-    f, p = slam.point_obs[:, 0].astype(int), slam.point_obs[:, 1].astype(int)
-    depth = np.einsum("nij,nj->ni", traj.R_cw[f], slam.points[p])[:, 2] + traj.t_cw[f, 2]
-    registered = np.ones(len(traj.R_cw), bool) if slam.registered is None else np.asarray(slam.registered, bool)
+    f, depth = _observation_depths(slam)
+    registered = np.ones(len(slam.R_wc), bool) if slam.registered is None else np.asarray(slam.registered, bool)
     first = np.isin(f, np.flatnonzero(registered)[:frames])
     unit = float(np.median(depth[first] if first.any() else depth)) if len(depth) else float("nan")
     if not (np.isfinite(unit) and unit > 0):
