@@ -14,6 +14,13 @@ shows what the scale gauge alone does to each column (docs/perception.md). ``--c
 baseline on ``--slam colmap`` cameras (``paper`` noise on the people), the sequences where COLMAP made no
 model counted and named and left out of that row (its per-sequence table printed too). With ``--work`` everything is kept there and a rerun
 reuses the observations already written (COLMAP's take minutes a sequence).
+
+Last, the SLAM's rotation drift of every row's observations (:func:`rotation_drift`: the angle between
+each registered frame's rotation relative to the first registered frame and the true relative rotation;
+per sequence its largest and its last value, then their median over the sequences), which no column of
+the paper's table measures: the optimisers keep the SLAM's rotations (PACE in its stages 1-3,
+SLAHMR-style throughout), so a drift larger than a real SLAM's moves their people and their scale
+(docs/perception.md, "SLAM rotation drift").
 """
 
 from __future__ import annotations
@@ -48,8 +55,8 @@ def perceive(dataset: Path, obs: Path, *, noise, seed: int, slam: str) -> None:
     record = obs / "observations.json"
     if record.exists():
         r = json.loads(record.read_text())
-        if (r.get("noise"), r.get("noise_params"), r.get("seed"), r.get("slam")) != \
-                (preset.name, preset.to_dict(), seed, slam):
+        if (r.get("noise"), _used_params(r.get("noise_params"), slam), r.get("seed"), r.get("slam")) != \
+                (preset.name, _used_params(preset.to_dict(), slam), seed, slam):
             raise SystemExit(f"{obs}: holds observations of another run ({r.get('noise')} with its parameters then, "
                              f"seed {r.get('seed')}, {r.get('slam')}); remove it or use another --work")
     todo = [n for n in names if not (obs / n / "meta.json").exists()]
@@ -59,6 +66,15 @@ def perceive(dataset: Path, obs: Path, *, noise, seed: int, slam: str) -> None:
         task = bar.add_task(f"perceive {preset.name}/{slam}", total=len(todo))
         perceive_dataset(dataset, obs, noise=preset, seed=seed, slam=slam, sequences=todo,
                          progress=lambda name, _obs: bar.advance(task))
+
+
+def _used_params(params: dict | None, slam: str) -> dict | None:
+    """The preset parameters that made observations of ``slam``: COLMAP's cameras do not use the
+    simulated SLAM's (``slam_*``), so a change of those (the rotation drift's recalibration) keeps
+    COLMAP observations, which take hours to make again, valid."""
+    if params is None or slam != "colmap":
+        return params
+    return {k: v for k, v in params.items() if not k.startswith("slam_")}
 
 
 def score(dataset: Path, work: Path, *, preset, seed: int, slam: str = "simulated"):
@@ -111,6 +127,48 @@ def print_colmap_units(obs: Path) -> None:
         lo, hi = min(depths, key=depths.get), max(depths, key=depths.get)
         print(f"\nCOLMAP's own unit: the first frames {depths[lo]:.1f} ({lo}) to {depths[hi]:.1f} ({hi}) of its "
               f"units deep, over the {len(depths)} models in the monocular unit")
+
+
+def rotation_drift(R_wc_slam, R_wc_true, registered=None):
+    """Degrees ``(n,)``: for each registered frame (all without ``registered``, a ``(T,)`` bool), the angle
+    between the SLAM's rotation relative to the first registered frame and the true one, from
+    camera-to-world rotations ``(T, 3, 3)`` (in any world frame: only relative rotations are compared)."""
+    import numpy as np
+
+    from hcm.geometry import rotation_angle
+
+    frames = np.arange(len(R_wc_true)) if registered is None else np.flatnonzero(registered)
+    rel_true = np.einsum("ji,njk->nik", R_wc_true[frames[0]], R_wc_true[frames])
+    rel_slam = np.einsum("ji,njk->nik", R_wc_slam[frames[0]], R_wc_slam[frames])
+    return np.degrees(rotation_angle(np.einsum("nji,njk->nik", rel_true, rel_slam)))
+
+
+def print_rotation_drift(dataset: Path, folders: dict[str, Path]) -> None:
+    """Per row (``label → observations folder``): the median over the sequences with a SLAM of each
+    sequence's largest and last rotation drift (degrees), and the range of the largest."""
+    import numpy as np
+
+    from hcm.io.dataset import Dataset
+    from hcm.io.observations import read_observations
+
+    ds = Dataset(dataset)
+    print("\nSLAM rotation drift (degrees; per sequence the largest and the last over its registered frames, "
+          "then over the sequences)\n")
+    print("| observations | sequences | median largest | median last | largest: min | largest: max |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for label, obs_dir in folders.items():
+        largest, last = [], []
+        for name in ds.sequence_names:
+            if not (obs_dir / name / "slam.npz").is_file():
+                continue
+            slam = read_observations(obs_dir / name).slam
+            R_true = np.transpose(ds.sequence(name, person_keys=("frames",)).camera.R_cw, (0, 2, 1))
+            drift = rotation_drift(slam.R_wc, R_true, slam.registered)
+            largest.append(float(drift.max()))
+            last.append(float(drift[-1]))
+        if largest:
+            print(f"| `{label}` | {len(largest)} | {np.median(largest):.2f} | {np.median(last):.2f} | "
+                  f"{min(largest):.2f} | {max(largest):.2f} |")
 
 
 def print_spread(report) -> None:
@@ -187,6 +245,12 @@ def main() -> None:
                 if name in reports:
                     print(f"\nPer sequence, `{name}`:")
                     print_spread(reports[name])
+            folders = {p: work / f"obs_{p}" for p in args.presets}
+            if args.metric_slam:
+                folders["paper, metric SLAM"] = work / "obs_paper_metric_slam"
+            if args.colmap:
+                folders["paper, COLMAP"] = work / "obs_paper_colmap"
+            print_rotation_drift(dataset, folders)
 
 
 if __name__ == "__main__":

@@ -26,11 +26,11 @@ from hcm.io.validate import load_npz
 
 #: Documented ranges (docs/perception.md, "Regression fixture") of the direct baseline with ``noise=paper``
 #: on the fixture below, on the five columns the noise sets (W-MPJPE, W-RJE and ATE-S are the SLAM gauge's):
-#: measured WA-MPJPE 1006.3, PA-MPJPE 68.7, ACCEL 64.1, ATE 134.4, CAM ACCEL 16.5 at this commit (the docs'
-#: table to 0.1: the chain is seeded), held to ±5%. ``paper`` itself is calibrated against the paper's row
+#: measured WA-MPJPE 963.6, PA-MPJPE 68.7, ACCEL 65.4, ATE 134.4, CAM ACCEL 16.5 with the SLAM rotation drift
+#: of COLMAP's models (the docs' table to 0.1: the chain is seeded), held to ±5%. ``paper`` itself is calibrated against the paper's row
 #: on the default benchmark (benchmarks/calibrate_perception.py, which no test runs: it needs 25 generated
 #: sequences); this fixture is a regression guard of the whole chain, not the calibration.
-PAPER_RANGES = {"WA-MPJPE": (956.0, 1056.6), "PA-MPJPE": (65.3, 72.1), "ACCEL": (60.9, 67.3),
+PAPER_RANGES = {"WA-MPJPE": (915.4, 1011.8), "PA-MPJPE": (65.3, 72.1), "ACCEL": (62.1, 68.7),
                 "ATE": (127.7, 141.1), "CAM ACCEL": (15.7, 17.3)}
 
 

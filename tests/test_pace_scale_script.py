@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from benchmark_scripts import load_benchmark
 from scipy.spatial.transform import Rotation
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "pace_scale.py"
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("pace_scale", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("pace_scale")
 
 
 def test_true_scale_undoes_a_similarity_and_is_none_without_motion():

@@ -52,7 +52,11 @@ class NoisePreset:
     slam_scale_log_std: float | None = None
     slam_trans_step: float = 0.0047  # random-walk std of the position drift per frame, metres
     slam_trans_motion: float = 0.022  # extra drift per metre of camera motion
-    slam_rot_step: float = 0.0012    # random-walk std of the rotation drift per frame, radians
+    # Random-walk std of the rotation drift per frame, radians. Set so that the default benchmark's
+    # cameras drift as COLMAP's models of the same rendered frames do (median end-of-sequence drift
+    # 2.39° against COLMAP's 2.40°; benchmarks/calibrate_perception.py --colmap prints both): the paper's
+    # table measures no rotation, and the earlier 0.0012 drifted 15.9° (docs/perception.md).
+    slam_rot_step: float = 0.00018
     slam_step_rho: float = 0.95     # AR(1) coefficient of the drift steps
     slam_jitter: float = 0.0043      # per-frame position jitter, metres
     slam_cover_gain: float = 3.0     # drift multiplier grows by this times the image share people cover
