@@ -152,6 +152,8 @@ def print_rotation_drift(dataset: Path, folders: dict[str, Path]) -> None:
     from hcm.io.observations import read_observations
 
     ds = Dataset(dataset)
+    R_true = {name: np.transpose(ds.sequence(name, person_keys=("frames",)).camera.R_cw, (0, 2, 1))
+              for name in ds.sequence_names}  # read once, compared with every row's cameras
     print("\nSLAM rotation drift (degrees; per sequence the largest and the last over its registered frames, "
           "then over the sequences)\n")
     print("| observations | sequences | median largest | median last | largest: min | largest: max |")
@@ -162,8 +164,7 @@ def print_rotation_drift(dataset: Path, folders: dict[str, Path]) -> None:
             if not (obs_dir / name / "slam.npz").is_file():
                 continue
             slam = read_observations(obs_dir / name).slam
-            R_true = np.transpose(ds.sequence(name, person_keys=("frames",)).camera.R_cw, (0, 2, 1))
-            drift = rotation_drift(slam.R_wc, R_true, slam.registered)
+            drift = rotation_drift(slam.R_wc, R_true[name], slam.registered)
             largest.append(float(drift.max()))
             last.append(float(drift[-1]))
         if largest:

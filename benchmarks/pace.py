@@ -58,11 +58,7 @@ def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: in
     obs = work / f"obs_{noise}"
     todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
     if todo:
-        # "zero": perfect detections and a drift-free SLAM that keeps only its unknown scale (a diagnosis)
-        from baselines.perception.noise import PRESETS
-
-        preset = PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else noise
-        perceive_dataset(dataset, obs, noise=preset, seed=seed, sequences=todo)
+        perceive_dataset(dataset, obs, noise=noise_preset(noise), seed=seed, sequences=todo)
     sub = work / f"obs_{noise}_{sequences or 'all'}"
     sub.mkdir(parents=True, exist_ok=True)
     for n in names:
@@ -70,6 +66,14 @@ def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: in
         if not link.exists():
             link.symlink_to((obs / n).resolve(), target_is_directory=True)
     return names, sub
+
+
+def noise_preset(noise: str):
+    """The perception preset named ``noise``, or ``zero``: perfect detections and a drift-free SLAM that
+    keeps only its unknown unit (a diagnosis; shared with benchmarks/pace_trace.py)."""
+    from baselines.perception.noise import PRESETS, get_preset
+
+    return PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else get_preset(noise)
 
 
 def in_first(name: str, n: int) -> bool:

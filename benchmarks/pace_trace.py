@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/pace_scale.py
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/pace.py, pace_scale.py
 
 
 @dataclass(frozen=True)
@@ -101,9 +101,9 @@ EXACT_GROUPS = {
 def trace_preset(noise: str, exact: list[str]):
     """The perception preset of ``--noise`` (``zero``: every error away) with the ``exact`` groups' errors
     away; named ``NOISE`` or ``NOISE-exact-GROUP+GROUP`` (its observations' folder)."""
-    from baselines.perception.noise import PRESETS, get_preset
+    from pace import noise_preset
 
-    preset = PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else get_preset(noise)
+    preset = noise_preset(noise)
     if not exact:
         return preset
     return replace(preset, name=f"{preset.name}-exact-{'+'.join(exact)}",

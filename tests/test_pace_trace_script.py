@@ -129,3 +129,15 @@ def test_exact_groups_take_one_error_away_and_keep_the_others_draws(tiny_dataset
     a, b = (read_observations(tmp_path / f / "seq_00000") for f in ("low", "exact"))
     assert all(np.array_equal(ta.keypoints_2d, tb.keypoints_2d) for ta, tb in zip(a.tracks, b.tracks, strict=True))
     assert not np.allclose(a.slam.t_wc, b.slam.t_wc)
+
+
+def test_exact_groups_cover_every_error_of_the_preset():
+    """All the groups at once take away every error ``--noise zero`` does (a new error of the preset that
+    no group names would fail here), and no gauge: the SLAM's unit stays."""
+    from dataclasses import replace
+
+    from baselines.perception.noise import PRESETS
+
+    trace = _load("pace_trace")
+    everything = trace.trace_preset("paper", list(trace.EXACT_GROUPS))
+    assert replace(everything, name="zero") == PRESETS["paper"].scaled("zero", 0.0)
