@@ -12,6 +12,13 @@ the ratios to the truth; then the median ratio over the sequences whose camera m
 stage folders, the people's walk after each stage as a share of the true people's walk (:func:`walks`:
 each matched track's horizontal pelvis path over the frames it shares with its person, sampled every
 ``WALK_EVERY`` frames), per sequence and pooled, beside s / true s (docs/pace.md, "Where the scale goes").
+
+With ``--refit``, whose error sets s: on each sequence whose camera moves, the SLAM-to-world similarity
+(s, a rotation, an offset) is fitted again by stage 1's E_2D (Geman-McClure, σ = 100 px) with the people
+held, once with the true people against their true 2D joints (what the SLAM's own errors leave of s),
+once with their horizontal walk shortened to ``WALK_GAIN_K`` of itself (how strongly a short walk pulls
+s on that camera path), and once with PACE's people after each of stages 1-3 against the observed
+keypoints (which must give back PACE's s: then s is set by PACE's people; :func:`refit_scale`).
 """
 
 from __future__ import annotations
@@ -27,6 +34,10 @@ MIN_PATH_M = 0.5
 #: The people's walk is measured on every WALK_EVERY-th frame (0.2 s at 30 fps): a pelvis swaying a few
 #: centimetres a frame is not walking.
 WALK_EVERY = 6
+#: ``--refit`` shortens the true people's walk to this share of itself to measure the pull of a short walk.
+WALK_GAIN_K = 0.9
+#: ``--refit`` uses observed keypoints above this confidence (PACE's ``min_confidence``).
+MIN_CONFIDENCE = 0.05
 
 
 def path_length_xy(points: np.ndarray, every: int = WALK_EVERY) -> float:
@@ -38,20 +49,25 @@ def path_length_xy(points: np.ndarray, every: int = WALK_EVERY) -> float:
     return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
 
 
-def walks(gt, pred, result) -> tuple[float, float]:
-    """The predicted and the true walk (m), summed over the matched tracks of ``result`` (``pred``
-    evaluated against ``gt`` by :func:`evaluation.evaluate.evaluate_sequence`), each track over the frames
-    it shares with its person; joint 0 is the pelvis."""
+def track_walks(gt, pred, result) -> dict[int, tuple[float, float]]:
+    """Per matched track of ``result`` (``pred`` evaluated against ``gt`` by
+    :func:`evaluation.evaluate.evaluate_sequence`): its walk and its person's (m), over the frames they
+    share; joint 0 is the pelvis."""
     from evaluation.matching import shared_frames
 
     tracks = {t.track_id: t for t in pred.tracks}
-    walked = true = 0.0
+    out = {}
     for pr in result.people:
         track, person = tracks[pr.track_id], gt.people[pr.person]
         _, it, ip = shared_frames(track.frames, person.frames)
-        walked += path_length_xy(track.joints_world[it, 0])
-        true += path_length_xy(person.joints_world[ip, 0])
-    return walked, true
+        out[pr.track_id] = (path_length_xy(track.joints_world[it, 0]), path_length_xy(person.joints_world[ip, 0]))
+    return out
+
+
+def walks(gt, pred, result) -> tuple[float, float]:
+    """The predicted and the true walk (m), summed over the matched tracks (:func:`track_walks`)."""
+    per_track = track_walks(gt, pred, result).values()
+    return sum(w for w, _ in per_track), sum(t for _, t in per_track)
 
 
 def true_scale(slam_centres: np.ndarray, true_centres: np.ndarray) -> float | None:
@@ -62,6 +78,123 @@ def true_scale(slam_centres: np.ndarray, true_centres: np.ndarray) -> float | No
         return None
     s, _, _ = umeyama(np.asarray(slam_centres, float), np.asarray(true_centres, float))
     return float(s)
+
+
+def refit_scale(slam_R_wc: np.ndarray, slam_t_wc: np.ndarray, K: np.ndarray, frames: np.ndarray,
+                joints_world: np.ndarray, uv: np.ndarray, weight: np.ndarray, reference_R_wc: np.ndarray,
+                reference_centres: np.ndarray, *, sigma_px: float = 100.0) -> float:
+    """The scale s of the SLAM-to-world similarity that best reprojects people held fixed.
+
+    ``slam_R_wc (T, 3, 3)``, ``slam_t_wc (T, 3)`` the SLAM cameras; ``K (T, 3, 3)``; per observed row
+    (a person in a frame) ``frames (M,)``, ``joints_world (M, 24, 3)``, targets ``uv (M, 24, 2)`` and
+    their weights ``(M, 24)`` (0: unused). The cameras are ``R_wc = Exp(r) R_a R^slam``, ``t_wc = s Exp(r)
+    R_a t^slam + c`` over ``(log s, r, c)``, started at the reference cameras' (``reference_R_wc (T, 3,
+    3)``, ``reference_centres (T, 3)``): ``R_a`` their mean rotation from the SLAM's (a Sim(3) of the
+    centres alone leaves the roll about a straight path free), then s and c by least squares; they
+    minimise ``Σ w ρ(|π(X) − uv|²) / Σ w`` with stage 1's
+    Geman-McClure ρ (a point behind the camera costs ρ's ceiling σ²); scipy's Powell, which needs no
+    gradient.
+    """
+    from scipy.optimize import minimize
+
+    from hcm.geometry import axis_angle_to_matrix, invert_pose, optimal_rotation, project_points
+
+    R_a, _ = optimal_rotation(np.einsum("tij,tkj->ik", reference_R_wc, slam_R_wc))
+    src = np.asarray(slam_t_wc, float) @ R_a.T
+    src0, dst0 = src - src.mean(0), reference_centres - reference_centres.mean(0)
+    s0 = max(float((src0 * dst0).sum() / max((src0 ** 2).sum(), 1e-12)), 1e-6)
+    c0 = reference_centres.mean(0) - s0 * src.mean(0)
+    frames = np.asarray(frames, int)
+    weight = np.where(np.isfinite(uv).all(-1), weight, 0.0)
+    uv = np.nan_to_num(uv)
+    s2 = sigma_px * sigma_px
+
+    def energy(v: np.ndarray) -> float:
+        R0 = axis_angle_to_matrix(v[1:4]) @ R_a
+        R_cw, t_cw = invert_pose(R0 @ slam_R_wc, np.exp(v[0]) * slam_t_wc @ R0.T + v[4:7])
+        proj, _ = project_points(joints_world, K[frames], R_cw[frames], t_cw[frames])
+        r2 = ((proj - uv) ** 2).sum(-1)
+        rho = np.where(np.isfinite(r2), s2 * r2 / (s2 + np.nan_to_num(r2)), s2)
+        return float((weight * rho).sum() / max(weight.sum(), 1e-12))
+
+    res = minimize(energy, np.r_[np.log(s0), 0.0, 0.0, 0.0, c0], method="Powell",
+                   options={"maxiter": 20000, "xtol": 1e-6, "ftol": 1e-10})
+    return float(np.exp(res.x[0]))
+
+
+def shorten_walks(joints_world: np.ndarray, k: float) -> np.ndarray:
+    """``joints_world (T, 24, 3)`` of one person with the pelvis's horizontal path from its first frame
+    scaled by ``k`` (the body moved with it, unchanged)."""
+    pelvis = joints_world[:, 0, :2]
+    out = np.array(joints_world, float)
+    out[..., :2] += ((k - 1.0) * (pelvis - pelvis[0]))[:, None]
+    return out
+
+
+def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str) -> None:
+    """The ``--refit`` table (module docstring) over the sequences whose camera moves."""
+    from evaluation.evaluate import evaluate_sequence
+    from hcm.io.observations import read_observations
+    from hcm.io.predictions import read_prediction
+
+    stages = [s for s in stages if s in ("stage1", "stage2", "stage3")]
+    print(f"\ns / true s refitted by stage 1's E_2D with the people held (--refit): the true people; their walk "
+          f"x{WALK_GAIN_K}; PACE's people after each stage, beside PACE's own s\n")
+    print("| sequence | camera | true s | true people | walk x%g | " % WALK_GAIN_K
+          + " | ".join(f"{s} people | {s} (PACE)" for s in stages)
+          + (" | stage1 people, each walk stretched to its person's" if "stage1" in stages else "") + " |")
+    print("|---|---|" + "---:|" * (3 + 2 * len(stages) + ("stage1" in stages)))
+    cols: dict[str, list[float]] = {}
+    for name in names:
+        log = json.loads((work / "pace" / "logs" / f"{name}.json").read_text())
+        gt = ds.sequence(name)
+        obs = read_observations(work / f"obs_{noise}" / name)
+        centres = gt.camera.centers
+        if float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum()) < MIN_PATH_M:
+            continue
+        truth = true_scale(obs.slam.t_wc, centres)
+        people = [p for p in gt.people if len(p.frames)]
+        rows = (np.concatenate([p.frames for p in people]), np.concatenate([p.joints_2d for p in people]),
+                np.concatenate([p.joint_visible for p in people]).astype(float))
+
+        def fit(joints, frames, uv, w, ref):
+            return refit_scale(obs.slam.R_wc, obs.slam.t_wc, obs.K, frames, joints, uv, w, ref.R_wc, ref.centers) / truth
+
+        cells = {"true people": fit(np.concatenate([p.joints_world for p in people]), *rows, gt.camera),
+                 "walk": fit(np.concatenate([shorten_walks(p.joints_world, WALK_GAIN_K) for p in people]), *rows,
+                             gt.camera)}
+        pace_s = {s["name"]: s["camera_transform"]["scale"] for s in log["stages"] if "from" not in s}
+        observed = {t.track_id: t for t in obs.tracks}
+        for stage in stages:
+            file = work / "pace" / stage / f"{name}.npz"
+            if not file.is_file():
+                continue
+            pred = read_prediction(file, n_frames=gt.n_frames, n_people=len(gt.people))
+            # each matched track's walk stretched to its person's (shared frames), for the "true walk" column
+            stretch = {tid: true / walked if walked > 0 else 1.0
+                       for tid, (walked, true) in track_walks(gt, pred, evaluate_sequence(gt, pred)).items()}
+            J, J_true_walk, F, UV, W = [], [], [], [], []
+            for track in pred.tracks:
+                ob = observed[track.track_id]
+                _, it, io = np.intersect1d(track.frames, ob.frames, return_indices=True)
+                kp = ob.keypoints_2d[io]
+                J.append(track.joints_world[it])
+                J_true_walk.append(shorten_walks(track.joints_world, stretch.get(track.track_id, 1.0))[it])
+                F.append(track.frames[it]); UV.append(kp[..., :2])
+                W.append(np.where(kp[..., 2] >= MIN_CONFIDENCE, kp[..., 2], 0.0))
+            F, UV, W = np.concatenate(F), np.concatenate(UV), np.concatenate(W)
+            cells[f"{stage} people"] = fit(np.concatenate(J), F, UV, W, pred.camera)
+            cells[f"{stage} (PACE)"] = pace_s[stage] / truth
+            if stage == "stage1":
+                cells["stage1 people, true walk"] = fit(np.concatenate(J_true_walk), F, UV, W, pred.camera)
+        for k, v in cells.items():
+            cols.setdefault(k, []).append(v)
+        order = ["true people", "walk"] + [f"{s} {w}" for s in stages for w in ("people", "(PACE)")] + \
+            (["stage1 people, true walk"] if "stage1" in stages else [])
+        print(f"| {name} | {gt.meta['camera']['heuristic']} | {truth:.2f} | "
+              + " | ".join(f"{cells[k]:.3f}" if k in cells else "—" for k in order) + " |")
+    if cols:
+        print("\nmedians: " + ", ".join(f"{k} {np.median(v):.3f} (of {len(v)})" for k, v in cols.items()))
 
 
 def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[str]) -> None:
@@ -110,6 +243,8 @@ def main() -> None:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--work", type=Path, required=True, help="a benchmarks/pace.py work folder")
     ap.add_argument("--noise", default="paper")
+    ap.add_argument("--refit", action="store_true",
+                    help="also refit s with the people held: the true ones, a shorter walk, PACE's (slow: minutes)")
     args = ap.parse_args()
     ds = Dataset(args.dataset)
     logs = sorted((args.work / "pace" / "logs").glob("seq_*.json"))
@@ -149,6 +284,8 @@ def main() -> None:
         print(f"\nmedian ratio to the true scale over the {n} sequences whose camera moves "
               f"(path ≥ {MIN_PATH_M} m): " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in ratios.items()))
     walk_table(ds, args.work, [p.stem for p in logs], stages or [], moving)
+    if args.refit:
+        refit_table(ds, args.work, [p.stem for p in logs], stages or [], args.noise)
 
 
 if __name__ == "__main__":
