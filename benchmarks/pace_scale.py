@@ -36,8 +36,6 @@ MIN_PATH_M = 0.5
 WALK_EVERY = 6
 #: ``--refit`` shortens the true people's walk to this share of itself to measure the pull of a short walk.
 WALK_GAIN_K = 0.9
-#: ``--refit`` uses observed keypoints above this confidence (PACE's ``min_confidence``).
-MIN_CONFIDENCE = 0.05
 
 
 def path_length_xy(points: np.ndarray, every: int = WALK_EVERY) -> float:
@@ -82,7 +80,7 @@ def true_scale(slam_centres: np.ndarray, true_centres: np.ndarray) -> float | No
 
 def refit_scale(slam_R_wc: np.ndarray, slam_t_wc: np.ndarray, K: np.ndarray, frames: np.ndarray,
                 joints_world: np.ndarray, uv: np.ndarray, weight: np.ndarray, reference_R_wc: np.ndarray,
-                reference_centres: np.ndarray, *, sigma_px: float = 100.0) -> float:
+                reference_centres: np.ndarray, *, sigma_px: float | None = None) -> float:
     """The scale s of the SLAM-to-world similarity that best reprojects people held fixed.
 
     ``slam_R_wc (T, 3, 3)``, ``slam_t_wc (T, 3)`` the SLAM cameras; ``K (T, 3, 3)``; per observed row
@@ -92,12 +90,16 @@ def refit_scale(slam_R_wc: np.ndarray, slam_t_wc: np.ndarray, K: np.ndarray, fra
     3)``, ``reference_centres (T, 3)``): ``R_a`` their mean rotation from the SLAM's (a Sim(3) of the
     centres alone leaves the roll about a straight path free), then s and c by least squares; they
     minimise ``Σ w ρ(|π(X) − uv|²) / Σ w`` with stage 1's
-    Geman-McClure ρ (a point behind the camera costs ρ's ceiling σ²); scipy's Powell, which needs no
-    gradient.
+    Geman-McClure ρ (:func:`baselines.pace.losses.geman_mcclure`, σ PACE's ``sigma_px`` unless given; a
+    point behind the camera costs ρ's ceiling σ²); scipy's Powell, which needs no gradient.
     """
     from scipy.optimize import minimize
 
+    from baselines.pace.config import PaceConfig
+    from baselines.pace.losses import geman_mcclure
     from hcm.geometry import axis_angle_to_matrix, invert_pose, optimal_rotation, project_points
+
+    sigma_px = PaceConfig().sigma_px if sigma_px is None else sigma_px
 
     R_a, _ = optimal_rotation(np.einsum("tij,tkj->ik", reference_R_wc, slam_R_wc))
     src = np.asarray(slam_t_wc, float) @ R_a.T
@@ -107,14 +109,13 @@ def refit_scale(slam_R_wc: np.ndarray, slam_t_wc: np.ndarray, K: np.ndarray, fra
     frames = np.asarray(frames, int)
     weight = np.where(np.isfinite(uv).all(-1), weight, 0.0)
     uv = np.nan_to_num(uv)
-    s2 = sigma_px * sigma_px
 
     def energy(v: np.ndarray) -> float:
         R0 = axis_angle_to_matrix(v[1:4]) @ R_a
         R_cw, t_cw = invert_pose(R0 @ slam_R_wc, np.exp(v[0]) * slam_t_wc @ R0.T + v[4:7])
         proj, _ = project_points(joints_world, K[frames], R_cw[frames], t_cw[frames])
         r2 = ((proj - uv) ** 2).sum(-1)
-        rho = np.where(np.isfinite(r2), s2 * r2 / (s2 + np.nan_to_num(r2)), s2)
+        rho = np.where(np.isfinite(r2), geman_mcclure(np.nan_to_num(r2), sigma_px), sigma_px * sigma_px)
         return float((weight * rho).sum() / max(weight.sum(), 1e-12))
 
     res = minimize(energy, np.r_[np.log(s0), 0.0, 0.0, 0.0, c0], method="Powell",
@@ -131,13 +132,15 @@ def shorten_walks(joints_world: np.ndarray, k: float) -> np.ndarray:
     return out
 
 
-def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str) -> None:
-    """The ``--refit`` table (module docstring) over the sequences whose camera moves."""
+def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str, moving: set[str]) -> None:
+    """The ``--refit`` table (module docstring) over the sequences whose camera moves (``moving``)."""
+    from baselines.pace.config import PaceConfig
     from evaluation.evaluate import evaluate_sequence
     from hcm.io.observations import read_observations
     from hcm.io.predictions import read_prediction
 
     stages = [s for s in stages if s in ("stage1", "stage2", "stage3")]
+    min_confidence = PaceConfig().min_confidence  # the keypoints PACE's E_2D uses
     print(f"\ns / true s refitted by stage 1's E_2D with the people held (--refit): the true people; their walk "
           f"x{WALK_GAIN_K}; PACE's people after each stage, beside PACE's own s\n")
     print("| sequence | camera | true s | true people | walk x%g | " % WALK_GAIN_K
@@ -145,14 +148,11 @@ def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str)
           + (" | stage1 people, each walk stretched to its person's" if "stage1" in stages else "") + " |")
     print("|---|---|" + "---:|" * (3 + 2 * len(stages) + ("stage1" in stages)))
     cols: dict[str, list[float]] = {}
-    for name in names:
+    for name in (n for n in names if n in moving):
         log = json.loads((work / "pace" / "logs" / f"{name}.json").read_text())
         gt = ds.sequence(name)
         obs = read_observations(work / f"obs_{noise}" / name)
-        centres = gt.camera.centers
-        if float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum()) < MIN_PATH_M:
-            continue
-        truth = true_scale(obs.slam.t_wc, centres)
+        truth = true_scale(obs.slam.t_wc, gt.camera.centers)
         people = [p for p in gt.people if len(p.frames)]
         rows = (np.concatenate([p.frames for p in people]), np.concatenate([p.joints_2d for p in people]),
                 np.concatenate([p.joint_visible for p in people]).astype(float))
@@ -181,7 +181,7 @@ def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str)
                 J.append(track.joints_world[it])
                 J_true_walk.append(shorten_walks(track.joints_world, stretch.get(track.track_id, 1.0))[it])
                 F.append(track.frames[it]); UV.append(kp[..., :2])
-                W.append(np.where(kp[..., 2] >= MIN_CONFIDENCE, kp[..., 2], 0.0))
+                W.append(np.where(kp[..., 2] >= min_confidence, kp[..., 2], 0.0))
             F, UV, W = np.concatenate(F), np.concatenate(UV), np.concatenate(W)
             cells[f"{stage} people"] = fit(np.concatenate(J), F, UV, W, pred.camera)
             cells[f"{stage} (PACE)"] = pace_s[stage] / truth
@@ -285,7 +285,7 @@ def main() -> None:
               f"(path ≥ {MIN_PATH_M} m): " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in ratios.items()))
     walk_table(ds, args.work, [p.stem for p in logs], stages or [], moving)
     if args.refit:
-        refit_table(ds, args.work, [p.stem for p in logs], stages or [], args.noise)
+        refit_table(ds, args.work, [p.stem for p in logs], stages or [], args.noise, moving)
 
 
 if __name__ == "__main__":
