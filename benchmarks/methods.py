@@ -2,7 +2,7 @@
 and their runtime curve.
 
     python benchmarks/methods.py DATASET --work DIR [--ledger FILE.json] [--methods direct,glamr,slahmr,pace]
-                                 [--sequences N] [--workers N] [--noise paper] [--seed 0]
+                                 [--sequences N] [--only I,LO-HI] [--workers N] [--noise paper] [--seed 0]
     python benchmarks/methods.py --runtime [--methods pace,glamr,slahmr] [--frames 250 500 1000 2000]
                                  [--people 4] [--plot docs/img/runtime.png]
 
@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pace import pace_options, perceived  # noqa: E402  (benchmarks/pace.py: the shared observations and PACE run)
+from pace import add_selection, pace_options, parse_selection, perceived  # noqa: E402  (benchmarks/pace.py: the shared observations and PACE run)
 
 from evaluation.paper import COLUMNS, HCM_TABLE, LABELS, row_for  # noqa: E402
 
@@ -53,7 +53,8 @@ def table(args: argparse.Namespace) -> None:
     from ledger import Ledger, pooled, run_scored
     from pace import ROWS, about, say_missing, scored_names
 
-    local, sub = perceived(args.dataset, args.work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+    local, sub = perceived(args.dataset, args.work, noise=args.noise, seed=args.seed, sequences=args.sequences,
+                           only=args.only)
     ledger = Ledger.open(args.ledger, args.dataset)
     keys, seconds = {}, {}
     for m in args.methods:
@@ -65,7 +66,7 @@ def table(args: argparse.Namespace) -> None:
                              work=args.work, noise=args.noise, seed=args.seed, workers=args.workers,
                              about=about(args.dataset))
         seconds[m] = time.perf_counter() - t0
-    names = scored_names(ledger, list(keys.values()), args.sequences)
+    names = scored_names(ledger, list(keys.values()), args.sequences, args.only)
     if not names:
         raise SystemExit("methods.py: no sequence scored by every method")
     say_missing(args, names)
@@ -171,7 +172,7 @@ def main() -> None:
     ap.add_argument("--methods", default=None, help=f"comma-separated, among {','.join(METHODS)}")
     ap.add_argument("--noise", default="paper")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--sequences", type=int, default=None, help="only the first N sequences")
+    add_selection(ap)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--runtime", action="store_true", help="the runtime curve instead of the table")
     ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
@@ -179,6 +180,7 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--plot", type=Path, default=None, metavar="PNG", help="the runtime curve's log-log plot")
     args = ap.parse_args()
+    parse_selection(ap, args)
     default = ("pace", "glamr", "slahmr") if args.runtime else METHODS
     args.methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else default
     bad = [m for m in args.methods if m not in METHODS]

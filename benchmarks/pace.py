@@ -1,7 +1,7 @@
 """PACE against the direct baseline on one dataset, its ablation rows, and its runtime curve.
 
     python benchmarks/pace.py DATASET --work DIR [--ledger FILE.json] [--noise paper|zero] [--seed 0]
-                              [--steps 500] [--sequences N] [--workers N]
+                              [--steps 500] [--sequences N] [--only I,LO-HI] [--workers N]
     python benchmarks/pace.py --runtime [--frames 250 500 1000 2000] [--people 4] [--steps 500]
 
 With a DATASET: ``hcm-perceive`` (simulated SLAM, ``--noise``) → ``hcm-baseline direct`` and
@@ -45,21 +45,22 @@ def _fmt(v) -> str:
     return "—" if v is None else f"{v:.1f}"
 
 
-def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: int | None) -> tuple[list[str], Path]:
+def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: int | None,
+              only: tuple[int, ...] | None = None) -> tuple[list[str], Path]:
     """The dataset perceived once into ``WORK/obs_NOISE`` (only the sequences not yet there) and a folder
-    of links to those of index below ``sequences`` (all when ``None``), ``WORK/obs_NOISE_N``, which keeps
-    the runner to them. Returns the names of the sequences on this machine and that folder (shared by
-    benchmarks/methods.py)."""
+    of links to those of index below ``sequences`` (all when ``None``) and, with ``only``, among those
+    indices, ``WORK/obs_NOISE_N[_only_I_J…]``, which keeps the runner to them. Returns the names of the
+    sequences on this machine and that folder (shared by benchmarks/methods.py)."""
     from baselines.perception.perceive import perceive_dataset
     from hcm.io.dataset import Dataset
 
     ds = Dataset(dataset)
-    names = [n for n in ds.sequence_names if sequences is None or in_first(n, sequences)]
+    names = [n for n in ds.sequence_names if chosen(n, sequences, only)]
     obs = work / f"obs_{noise}"
     todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
     if todo:
         perceive_dataset(dataset, obs, noise=noise_preset(noise), seed=seed, sequences=todo)
-    sub = work / f"obs_{noise}_{sequences or 'all'}"
+    sub = work / (f"obs_{noise}_{sequences or 'all'}" + (f"_only_{'_'.join(map(str, only))}" if only else ""))
     sub.mkdir(parents=True, exist_ok=True)
     for n in names:
         link = sub / n
@@ -76,9 +77,31 @@ def noise_preset(noise: str):
     return PRESETS["paper"].scaled("zero", 0.0) if noise == "zero" else get_preset(noise)
 
 
-def in_first(name: str, n: int) -> bool:
-    """Whether sequence ``name`` (``seq_00012``) is one of the first ``n`` of its dataset."""
-    return int(name.removeprefix("seq_")) < n
+def add_selection(ap: argparse.ArgumentParser) -> None:
+    """``--sequences N`` and ``--only I,LO-HI``: which of the dataset's sequences a benchmark runs and
+    pools (shared by benchmarks/methods.py)."""
+    ap.add_argument("--sequences", type=int, default=None, help="only the first N sequences")
+    ap.add_argument("--only", default=None, metavar="I,LO-HI",
+                    help="only these sequence indices (e.g. 3,10,14-18; with --sequences, those below N): a run "
+                         "of a few chosen sequences, and the table pooled over them")
+
+
+def parse_selection(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``args.only`` as the sorted indices (None: not given); a malformed one is argparse's error (exit 2)."""
+    from generator.cli import parse_only
+    from hcm.errors import HCMInputError
+
+    try:
+        args.only = parse_only(args.only)
+    except HCMInputError as e:
+        ap.error(str(e))
+
+
+def chosen(name: str, sequences: int | None, only: tuple[int, ...] | None = None) -> bool:
+    """Whether sequence ``name`` (``seq_00012``) is one of the first ``sequences`` of its dataset (any when
+    ``None``) and, with ``only`` (``--only``), one of those indices."""
+    i = int(name.removeprefix("seq_"))
+    return (sequences is None or i < sequences) and (only is None or i in only)
 
 
 def about(dataset: Path):
@@ -95,22 +118,27 @@ def about(dataset: Path):
     return of
 
 
-def scored_names(ledger, keys: list[str], n: int | None) -> list[str]:
-    """The sequences every method of ``keys`` has a record of (one table compares the same sequences)."""
+def scored_names(ledger, keys: list[str], n: int | None, only: tuple[int, ...] | None = None) -> list[str]:
+    """The sequences every method of ``keys`` has a record of (one table compares the same sequences),
+    among the first ``n`` and ``only``."""
     names = set.intersection(*(set(ledger.names(k)) for k in keys))
-    return sorted(x for x in names if n is None or in_first(x, n))
+    return sorted(x for x in names if chosen(x, n, only))
 
 
 def say_missing(args: argparse.Namespace, names: list[str]) -> None:
-    """With ``--sequences N``: the sequences below N the table lacks, and the command that makes them."""
-    if args.sequences is None:
+    """With ``--sequences N`` or ``--only``: the sequences asked for that the table lacks, and the command
+    that makes them."""
+    if args.sequences is None and args.only is None:
         return
     from generator.spec import sequence_name
 
-    missing = [i for i in range(args.sequences) if sequence_name(i) not in names]
+    asked = [i for i in (args.only if args.only is not None else range(args.sequences))
+             if args.sequences is None or i < args.sequences]
+    missing = [i for i in asked if sequence_name(i) not in names]
     if missing:
-        print(f"\n{len(missing)} of the first {args.sequences} sequences are neither in the ledger nor in "
-              f"{args.dataset}: make them with `hcm-generate ... --n {args.sequences} --only "
+        which = f"the first {args.sequences}" if args.only is None else "the sequences asked for"
+        print(f"\n{len(missing)} of {which} are neither in the ledger nor in {args.dataset}: make them with "
+              f"`hcm-generate ... {f'--n {args.sequences} ' if args.sequences else ''}--only "
               f"{','.join(map(str, missing))}` (the dataset's own flags) and rerun\n")
 
 
@@ -132,7 +160,8 @@ def accuracy(args: argparse.Namespace) -> None:
     if args.ledger_only:  # the ledger's table, nothing run or perceived here
         local, sub = [], work
     else:
-        local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences)
+        local, sub = perceived(args.dataset, work, noise=args.noise, seed=args.seed, sequences=args.sequences,
+                               only=args.only)
     ledger = Ledger.open(args.ledger, args.dataset, read_only=args.ledger_only)
     common = dict(names=local, dataset=args.dataset, obs=sub, work=work, noise=args.noise, seed=args.seed,
                   workers=args.workers, about=about(args.dataset))
@@ -143,7 +172,7 @@ def accuracy(args: argparse.Namespace) -> None:
     kp = run_scored(ledger, "pace", opts, row_folders=pace_rows, **common)
     if not args.ledger_only:
         print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
-    names = scored_names(ledger, [kd, kp], args.sequences)
+    names = scored_names(ledger, [kd, kp], args.sequences, args.only)
     if not names:
         raise SystemExit("pace.py: no sequence scored by both direct and PACE")
     say_missing(args, names)
@@ -348,7 +377,7 @@ def main() -> None:
                                                      "SLAM with its unknown scale: a diagnosis)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=500, help="steps of every stage (the paper: 500)")
-    ap.add_argument("--sequences", type=int, default=None, help="only the first N sequences")
+    add_selection(ap)
     ap.add_argument("--runtime", action="store_true", help="the runtime curve instead of the accuracy table")
     ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
     ap.add_argument("--people", type=int, default=4)
@@ -358,6 +387,7 @@ def main() -> None:
     ap.add_argument("--figures", default=None, metavar="DIR",
                     help="also draw the loss curves and the top-down views of the first sequence into DIR")
     args = ap.parse_args()
+    parse_selection(ap, args)
     if args.runtime:
         runtime(args)
     elif args.dataset is None or args.work is None:

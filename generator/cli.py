@@ -45,11 +45,13 @@ def _shard(text: str) -> tuple[int, int]:
     return k, n
 
 
-def _only(text: str | None, n: int) -> tuple[int, ...] | None:
-    """``--only 0,3,9-24`` → the sorted indices (each below ``n``); ``None`` when not given."""
+def parse_only(text: str | None, n: int | None = None) -> tuple[int, ...] | None:
+    """``--only 0,3,9-24`` → the sorted sequence indices (each below ``n`` where given); ``None`` when not
+    given (shared by the benchmarks' ``--only``)."""
     if text is None:
         return None
-    bad = f"--only: expected sequence indices below --n {n} as a comma-separated list of I or LO-HI " \
+    below = f" below --n {n}" if n is not None else ""
+    bad = f"--only: expected sequence indices{below} as a comma-separated list of I or LO-HI " \
           f"(e.g. 0,3,9-24), got {text!r}"
     out: set[int] = set()
     for part in text.split(","):
@@ -58,7 +60,7 @@ def _only(text: str | None, n: int) -> tuple[int, ...] | None:
             a, b = int(lo), int(hi) if sep else int(lo)
         except ValueError:
             raise HCMInputError(bad) from None
-        if not 0 <= a <= b < n:
+        if not 0 <= a <= b or (n is not None and b >= n):
             raise HCMInputError(bad)
         out.update(range(a, b + 1))
     return tuple(sorted(out))
@@ -125,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         opts = GenerateOptions(quality=args.quality, samples=args.samples, denoise=not args.no_denoise,
                                workers=args.workers, shard=_shard(args.shard), usd=not args.no_usd, rgb=not args.no_rgb,
                                scheduler=args.scheduler, motion_blur=args.motion_blur,
-                               progress=not args.quiet, only=_only(args.only, args.n))
+                               progress=not args.quiet, only=parse_only(args.only, args.n))
         if args.from_spec:
             return generate_from_spec(Path(args.from_spec), Path(args.out), opts)
         config = GeneratorConfig(seed=args.seed, n_frames=args.frames, fps=args.fps, width=width, height=height,

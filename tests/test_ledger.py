@@ -46,7 +46,7 @@ def gt(tmp_path_factory) -> Path:
 
 def _args(pace, gt: Path, work: Path, ledger: Path, **kw):
     ap_defaults = dict(dataset=gt, work=work, ledger=ledger, noise="paper", seed=0, steps=2, sequences=None,
-                       workers=1, config=None, figures=None, runtime=False, ledger_only=False)
+                       only=None, workers=1, config=None, figures=None, runtime=False, ledger_only=False)
     ap_defaults.update(kw)
     import argparse
 
@@ -110,6 +110,23 @@ def test_a_machine_without_a_sequence_takes_its_record_and_runs_nothing(bench, g
     assert not list((tmp_path / "work" / "pace").glob("seq_*.npz"))  # nothing was run here
     assert _table(again) == _table(printed)  # the same 2-sequence table, one of them from the ledger
     assert "--n 3 --only 2" in again  # the sequence below --sequences that nobody has
+
+
+def test_only_perceives_runs_and_pools_just_those_sequences(bench, gt, first_run, tmp_path, capsys):
+    ledger_mod, pace = bench
+    args, _ = first_run
+    work = tmp_path / "work"
+    pace.accuracy(_args(pace, gt, work, args.ledger, only=(1,)))
+    again = capsys.readouterr().out
+    assert sorted(p.name for p in (work / "obs_paper").glob("seq_*")) == ["seq_00001"]  # seq_00000 not perceived
+    assert "1 sequences (1 of them on this machine" in again and "0 to run" in again
+    ledger = ledger_mod.Ledger.open(args.ledger, gt)
+    (kd,) = [k for k in ledger.data["methods"] if k.startswith("direct ")]
+    w_mpjpe = ledger_mod.pooled(ledger, kd, "direct", ["seq_00001"])["W-MPJPE"]
+    assert f"| HybrIK + SLAM (direct) | {w_mpjpe:.1f} |" in again  # the table pools seq_00001 alone
+    assert w_mpjpe != ledger_mod.pooled(ledger, kd, "direct", ["seq_00000", "seq_00001"])["W-MPJPE"]
+    pace.say_missing(_args(pace, gt, work, args.ledger, only=(1, 5)), ["seq_00001"])
+    assert "1 of the sequences asked for" in capsys.readouterr().out  # seq 5: asked for, made by nobody
 
 
 def test_ledger_only_prints_the_table_and_runs_nothing(bench, gt, first_run, tmp_path, capsys):

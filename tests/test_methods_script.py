@@ -43,3 +43,10 @@ def test_runtime_plot_is_a_log_log_picture(script, tmp_path):
 def test_unknown_method_is_refused(tmp_path):
     r = subprocess.run([sys.executable, str(SCRIPT), "--runtime", "--methods", "nope"], capture_output=True, text=True)
     assert r.returncode == 2 and "--methods: unknown method 'nope'" in r.stderr
+
+
+@pytest.mark.parametrize("only", ["3,x", "4-2", ""])
+def test_a_malformed_only_is_refused(tmp_path, only):
+    r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path), "--work", str(tmp_path), "--only", only],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "error: --only: expected sequence indices" in r.stderr, r.stderr
