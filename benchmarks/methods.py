@@ -70,10 +70,13 @@ def table(args: argparse.Namespace) -> None:
     if not names:
         raise SystemExit("methods.py: no sequence scored by every method")
     say_missing(args, names)
+    info = {n: ledger.record(keys[args.methods[0]], n)["about"] for n in names}
     overall = {m: pooled(ledger, keys[m], "stage4" if m == "pace" else m, names) for m in args.methods}
     print(f"\ndataset {args.dataset}: {len(names)} sequences ({len(set(names) & set(local))} of them on this "
           f"machine, the rest from the ledger {args.ledger}); noise {args.noise}, seed {args.seed}; each method "
-          "at its defaults (docs/baselines.md, docs/pace.md)\n")
+          "at its defaults (docs/baselines.md, docs/pace.md)")
+    print("sequences: " + ", ".join(f"{n.removeprefix('seq_')} ({info[n]['camera']}, {info[n]['n_people']} people)"
+                                    for n in names) + "\n")
     head = "| method | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS)
     print("ours:\n\n" + head)
     for m in args.methods:

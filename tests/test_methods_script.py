@@ -50,3 +50,16 @@ def test_a_malformed_only_is_refused(tmp_path, only):
     r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path), "--work", str(tmp_path), "--only", only],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "error: --only: expected sequence indices" in r.stderr, r.stderr
+
+
+def test_the_table_of_chosen_sequences_says_which(tmp_path):
+    from hcm.fixtures import make_dataset
+
+    make_dataset(tmp_path / "gt", np.random.default_rng(0), n_sequences=2, n_frames=30, n_people=1, width=320,
+                 height=180, heuristics=("arc",))
+    r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "gt"), "--work", str(tmp_path / "work"),
+                        "--methods", "direct", "--only", "1"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert ": 1 sequences (1 of them on this machine" in r.stdout
+    assert "sequences: 00001 (arc, 1 people)" in r.stdout and "| direct |" in r.stdout
+    assert not (tmp_path / "work" / "direct" / "seq_00000.npz").exists()  # not chosen, not run
