@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import hashlib
 import json
 import shutil
@@ -62,6 +63,22 @@ def _files_sha256(folder: Path, names: tuple[str, ...]) -> dict[str, str]:
 def sequence_inputs(dataset: Path, obs: Path, name: str) -> dict[str, dict[str, str]]:
     """The sha256 of a sequence's ground truth (``gt``) and observations (``obs``) files."""
     return {"gt": _files_sha256(Path(dataset) / name, GT_FILES), "obs": _files_sha256(Path(obs) / name, OBS_FILES)}
+
+
+def perception_stamp(dataset: Path, name: str, *, noise: dict[str, Any], seed: int) -> dict[str, Any]:
+    """What a sequence's observations are made from: the sha256 of its ground truth, the noise preset's
+    parameters, the seed, and one sha256 over the perception's code (every file of ``baselines/perception``
+    and ``hcm``, which it loads to pose the bodies)."""
+    return {"gt": _files_sha256(Path(dataset) / name, GT_FILES), "noise": noise, "seed": int(seed),
+            "perception_code": _perception_code()}
+
+
+@functools.lru_cache(maxsize=1)
+def _perception_code() -> str:
+    files = sorted(p for tree in ("baselines/perception", "hcm") for p in (REPO / tree).rglob("*")
+                   if p.is_file() and "__pycache__" not in p.parts)
+    return hashlib.sha256(json.dumps({p.relative_to(REPO).as_posix(): file_sha256(p) for p in files},
+                                     sort_keys=True).encode()).hexdigest()
 
 
 def dataset_identity(dataset: Path) -> dict[str, Any]:

@@ -51,7 +51,7 @@ def _options(name: str, *, variants: bool = True):
 
 def table(args: argparse.Namespace) -> None:
     from ledger import Ledger, pooled, run_scored
-    from pace import ROWS, about, say_missing, scored_names
+    from pace import ROWS, about, say_missing, say_other_ground_truth, scored_names
 
     local, sub = perceived(args.dataset, args.work, noise=args.noise, seed=args.seed, sequences=args.sequences,
                            only=args.only)
@@ -67,9 +67,10 @@ def table(args: argparse.Namespace) -> None:
                              about=about(args.dataset))
         seconds[m] = time.perf_counter() - t0
     names = scored_names(ledger, list(keys.values()), args.sequences, args.only)
+    other = say_other_ground_truth(ledger, list(keys.values()), args.sequences, args.only)
     if not names:
-        raise SystemExit("methods.py: no sequence scored by every method")
-    say_missing(args, names)
+        raise SystemExit("methods.py: no sequence scored by every method on the same ground truth")
+    say_missing(args, names + other)
     info = {n: ledger.record(keys[args.methods[0]], n)["about"] for n in names}
     overall = {m: pooled(ledger, keys[m], "stage4" if m == "pace" else m, names) for m in args.methods}
     print(f"\ndataset {args.dataset}: {len(names)} sequences ({len(set(names) & set(local))} of them on this "

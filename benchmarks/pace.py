@@ -23,6 +23,7 @@ grows: the ratio of the longest to the shortest and the exponent of a power-law 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import tempfile
@@ -52,14 +53,29 @@ def perceived(dataset: Path, work: Path, *, noise: str, seed: int, sequences: in
     indices, ``WORK/obs_NOISE_N[_only_I_J…]``, which keeps the runner to them. Returns the names of the
     sequences on this machine and that folder (shared by benchmarks/methods.py)."""
     from baselines.perception.perceive import perceive_dataset
+    from hcm.io.atomic import write_json
     from hcm.io.dataset import Dataset
+    from ledger import perception_stamp
 
     ds = Dataset(dataset)
     names = [n for n in ds.sequence_names if chosen(n, sequences, only)]
     obs = work / f"obs_{noise}"
-    todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()]
+    preset = noise_preset(noise)
+    # Observations already here are reused only when made from this ground truth, seed, preset and
+    # perception code (a stamp per sequence): others would be scored as these.
+    stamps = {n: perception_stamp(dataset, n, noise=preset.to_dict(), seed=seed) for n in names}
+    todo = [n for n in names if not (obs / n / "tracks.npz").is_file() or not (obs / n / "intrinsics.npz").is_file()
+            or not (obs / ".made_from" / f"{n}.json").is_file()
+            or json.loads((obs / ".made_from" / f"{n}.json").read_text()) != stamps[n]]
+    stale = [n for n in todo if (obs / n).exists()]
+    if stale:
+        print(f"{obs}: {len(stale)} sequences' observations were made from other ground truth, seed, noise or "
+              f"perception code (or say nothing of it): perceived again ({', '.join(stale[:4])}"
+              f"{' …' if len(stale) > 4 else ''})")
     if todo:
-        perceive_dataset(dataset, obs, noise=noise_preset(noise), seed=seed, sequences=todo)
+        perceive_dataset(dataset, obs, noise=preset, seed=seed, sequences=todo)
+        for n in todo:
+            write_json(obs / ".made_from" / f"{n}.json", stamps[n])
     sub = work / (f"obs_{noise}_{sequences or 'all'}" + (f"_only_{'_'.join(map(str, only))}" if only else ""))
     sub.mkdir(parents=True, exist_ok=True)
     for n in names:
@@ -118,11 +134,35 @@ def about(dataset: Path):
     return of
 
 
+def _ground_truth(ledger, key: str, name: str) -> str:
+    return json.dumps(ledger.record(key, name)["inputs"]["gt"], sort_keys=True)
+
+
+def _recorded(ledger, keys: list[str], n: int | None, only: tuple[int, ...] | None) -> list[str]:
+    return [x for x in set.intersection(*(set(ledger.names(k)) for k in keys)) if chosen(x, n, only)]
+
+
 def scored_names(ledger, keys: list[str], n: int | None, only: tuple[int, ...] | None = None) -> list[str]:
-    """The sequences every method of ``keys`` has a record of (one table compares the same sequences),
-    among the first ``n`` and ``only``."""
-    names = set.intersection(*(set(ledger.names(k)) for k in keys))
-    return sorted(x for x in names if chosen(x, n, only))
+    """The sequences every method of ``keys`` has a record of, made from the same ground truth (one table
+    compares the same sequences), among the first ``n`` and ``only``."""
+    return sorted(x for x in _recorded(ledger, keys, n, only)
+                  if len({_ground_truth(ledger, k, x) for k in keys}) == 1)
+
+
+def say_other_ground_truth(ledger, keys: list[str], n: int | None, only: tuple[int, ...] | None = None) -> list[str]:
+    """Print, and return, the sequences every method of ``keys`` has a record of that the table leaves out
+    because the records were made from different ground truth (the sha256 of ``spec.json``,
+    ``camera.npz``, ``people.npz``): the generator's output changed between them, and the dataset config
+    alone cannot tell which is today's. Regenerating those sequences here reruns whatever does not match."""
+    other = sorted(set(_recorded(ledger, keys, n, only)) - set(scored_names(ledger, keys, n, only)))
+    if other:
+        methods = [ledger.data["methods"][k]["method"] for k in keys]
+        print(f"\n{len(other)} sequences left out: {', '.join(methods)} have records of them made from different "
+              f"ground truth ({', '.join(x.removeprefix('seq_') for x in other)}; the generator's output changed "
+              "between those runs): make them with `hcm-generate ... --only "
+              f"{','.join(str(int(x.removeprefix('seq_'))) for x in other)}` (the dataset's own flags) and rerun, "
+              "which reruns each method whose record is not of them\n")
+    return other
 
 
 def say_missing(args: argparse.Namespace, names: list[str]) -> None:
@@ -173,9 +213,10 @@ def accuracy(args: argparse.Namespace) -> None:
     if not args.ledger_only:
         print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
     names = scored_names(ledger, [kd, kp], args.sequences, args.only)
+    other = say_other_ground_truth(ledger, [kd, kp], args.sequences, args.only)
     if not names:
-        raise SystemExit("pace.py: no sequence scored by both direct and PACE")
-    say_missing(args, names)
+        raise SystemExit("pace.py: no sequence scored by both direct and PACE on the same ground truth")
+    say_missing(args, names + other)
     rows = {"direct": pooled(ledger, kd, "direct", names)}
     rows.update({r: pooled(ledger, kp, r, names) for r in pace_rows})
     info = {n: ledger.record(kp, n)["about"] for n in names}

@@ -129,6 +129,33 @@ def test_only_perceives_runs_and_pools_just_those_sequences(bench, gt, first_run
     assert "1 of the sequences asked for" in capsys.readouterr().out  # seq 5: asked for, made by nobody
 
 
+def test_records_of_other_ground_truth_are_left_out_of_the_table_and_named(bench, gt, first_run, tmp_path,
+                                                                              capsys):
+    """The generator's output may change under one dataset config (new draws of a person's look): a
+    sequence whose methods' records were made from different ground truth is not pooled, and is named."""
+    ledger_mod, pace = bench
+    args, printed = first_run
+    data = json.loads(Path(args.ledger).read_text())
+    (kp,) = [k for k in data["methods"] if k.startswith("pace ")]
+    data["methods"][kp]["sequences"]["seq_00000"]["inputs"]["gt"]["people.npz"] = "0" * 64  # another dataset's
+    ledger_file = tmp_path / "ledger.json"
+    ledger_file.write_text(json.dumps(data))
+    pace.accuracy(_args(pace, gt, tmp_path / "nowhere", ledger_file, ledger_only=True))
+    out = capsys.readouterr().out
+    assert "1 sequences left out: direct, pace have records of them made from different ground truth (00000" in out
+    assert "--only 0`" in out and "1 sequences (0 of them on this machine" in out
+    ledger = ledger_mod.Ledger.open(ledger_file, gt)
+    (kd,) = [k for k in ledger.data["methods"] if k.startswith("direct ")]
+    assert pace.scored_names(ledger, [kd, kp], None) == ["seq_00001"]
+    w_mpjpe = ledger_mod.pooled(ledger, kd, "direct", ["seq_00001"])["W-MPJPE"]
+    assert f"| HybrIK + SLAM (direct) | {w_mpjpe:.1f} |" in out and _table(out) != _table(printed)
+    # run here, on this machine's sequences, the stale record is made again and the table is whole
+    pace.accuracy(_args(pace, gt, first_run[0].work, ledger_file))
+    out = capsys.readouterr().out
+    assert "pace on seq_00000: its record was made from other inputs; running it again" in out
+    assert "left out" not in out and _table(out) == _table(printed)
+
+
 def test_ledger_only_prints_the_table_and_runs_nothing(bench, gt, first_run, tmp_path, capsys):
     _, pace = bench
     args, printed = first_run
@@ -139,24 +166,26 @@ def test_ledger_only_prints_the_table_and_runs_nothing(bench, gt, first_run, tmp
     assert Path(args.ledger).read_bytes() == before  # a print, not a write
 
 
-def test_changed_observations_are_run_again(bench, gt, first_run, tmp_path, capsys):
+def test_observations_of_another_seed_in_the_work_folder_are_made_again(bench, gt, first_run, tmp_path, capsys):
+    """Observations left in WORK/obs_NOISE by another seed (or noise, code, ground truth) are not scored as
+    these: they are perceived again, and the records they would have spoiled stand."""
     from baselines.perception.perceive import perceive_dataset
 
     ledger_mod, pace = bench
-    args, _ = first_run
+    args, printed = first_run
     ledger_file = tmp_path / "ledger.json"
     shutil.copy(args.ledger, ledger_file)
     work = tmp_path / "work"
     perceive_dataset(gt, work / "obs_paper", noise="paper", seed=7, sequences=["seq_00000"])  # other detections
     pace.accuracy(_args(pace, gt, work, ledger_file))
     out = capsys.readouterr().out
-    assert "pace on seq_00000: its record was made from other inputs; running it again" in out
-    assert "pace: 1 of 2 sequences from the ledger" in out
-    old, new = (ledger_mod.Ledger.open(f, gt) for f in (args.ledger, ledger_file))
-    (kp,) = [k for k in new.data["methods"] if k.startswith("pace ")]
-    assert new.record(kp, "seq_00001") == old.record(kp, "seq_00001")
-    assert new.record(kp, "seq_00000")["inputs"]["obs"] != old.record(kp, "seq_00000")["inputs"]["obs"]
-    assert new.record(kp, "seq_00000")["rows"] != old.record(kp, "seq_00000")["rows"]
+    assert "obs_paper: 1 sequences' observations were made from other ground truth, seed" in out
+    assert "pace: 2 of 2 sequences from the ledger" in out and "running it again" not in out
+    assert _table(out) == _table(printed)
+    for f in ("tracks.npz", "slam.npz"):
+        assert ((work / "obs_paper" / "seq_00000" / f).read_bytes()
+                == (args.work / "obs_paper" / "seq_00000" / f).read_bytes())
+    assert ledger_file.read_text() == Path(args.ledger).read_text()  # nothing rescored or rerun
 
 
 def _entry(sha: str, files: dict[str, str]) -> dict:

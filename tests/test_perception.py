@@ -17,6 +17,7 @@ from baselines.perception.perceive import perceive_dataset, perceive_sequence
 from baselines.perception.slam_sim import cast_rays, ground_plane, simulate_slam
 from baselines.perception.tracks import assign_tracks
 from hcm.errors import HCMInputError
+from hcm.errors import FormatError
 from hcm.fixtures import make_dataset
 from hcm.geometry import axis_angle_to_matrix, camera_centers, rotation_angle, umeyama
 from hcm.io.dataset import read_sequence
@@ -47,6 +48,30 @@ def test_same_seed_same_bytes_other_seed_differs(fixture_data, tmp_path):
     obs = read_observations(tmp_path / "a" / "seq_00000", n_frames=40)
     assert obs.meta["noise"] == "paper" and obs.meta["seed"] == 3
     assert NoisePreset.from_dict(obs.meta["noise_params"]) == PRESETS["paper"]
+
+
+def test_a_sequence_gets_its_own_noise_whatever_else_the_folder_holds(fixture_data, tmp_path):
+    """A dataset made in parts (``hcm-generate --only``) lists seq_00001 first: its observations must
+    still be those of the whole dataset's seq_00001 (its own index's noise streams, not its place)."""
+    import json
+    import shutil
+
+    part = tmp_path / "part"
+    shutil.copytree(fixture_data, part)
+    shutil.rmtree(part / "seq_00000")
+    index = json.loads((part / "index.json").read_text())
+    index["sequences"] = [e for e in index["sequences"] if e["name"] != "seq_00000"]
+    (part / "index.json").write_text(json.dumps(index))
+    perceive_dataset(fixture_data, tmp_path / "whole", noise="paper", seed=0)
+    perceive_dataset(part, tmp_path / "parted", noise="paper", seed=0)
+    for f in ("tracks.npz", "slam.npz", "meta.json"):
+        assert (tmp_path / "whole" / "seq_00001" / f).read_bytes() == (tmp_path / "parted" / "seq_00001" / f).read_bytes()
+    assert json.loads((tmp_path / "parted" / "seq_00001" / "meta.json").read_text())["sequence_index"] == 1
+    # the index comes from meta.json where the sequence says it; a broken one is named, not guessed
+    meta = json.loads((part / "seq_00001" / "meta.json").read_text())
+    (part / "seq_00001" / "meta.json").write_text(json.dumps({**meta, "index": "one"}))
+    with pytest.raises(FormatError, match=r"meta.json: key 'index'"):
+        perceive_dataset(part, tmp_path / "broken", noise="paper", seed=0)
 
 
 def test_preset_round_trip_and_bad_names():

@@ -4,7 +4,7 @@
 320×180; benchmarks/calibrate_perception.py) so that the direct baseline lands near the paper's "HybrIK +
 SLAM" row (W-MPJPE 1137.3, WA-MPJPE 780.3, W-RJE 1100.9, PA-MPJPE 67.6, ACCEL 51.3, ATE 155.8, ATE-S
 1670.7, CAM ACCEL 17.1): within ±15% on six columns; W-MPJPE and W-RJE, set by the SLAM's scale gauge
-and the camera paths rather than by any noise here, are about 2.4 times the paper's (docs/perception.md).
+and the camera paths rather than by any noise here, are more than twice the paper's (docs/perception.md).
 Angles in radians, lengths in metres, pixel figures in pixels, ``*_rel`` relative to the box height.
 """
 

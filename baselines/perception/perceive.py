@@ -20,7 +20,7 @@ from baselines.perception.noise import NoisePreset, get_preset
 from baselines.perception.slam_colmap import ColmapFailed, ColmapOptions, run_colmap
 from baselines.perception.slam_sim import ground_plane, people_cover, scene_distance, simulate_slam
 from baselines.perception.tracks import assign_tracks
-from hcm.errors import HCMInputError, seed_problem
+from hcm.errors import FormatError, HCMInputError, seed_problem
 from hcm.io.dataset import Dataset, SequenceGT
 from hcm.io.frames import RGB_DIR, frame_path
 from hcm.io.observations import (
@@ -83,6 +83,17 @@ def _colmap_slam(seq: SequenceGT, tracks: list[ObservedTrack], seq_dir: Path | N
     paths = [frame_path(seq_dir, RGB_DIR, t) for t in range(T)]
     return run_colmap(paths, seq.camera.K, boxes, work_dir, width=int(seq.meta["width"]),
                       height=int(seq.meta["height"]), options=options)
+
+
+def sequence_index(seq: SequenceGT, meta_path: Path | str = "meta.json") -> int:
+    """The index whose noise streams a sequence's observations are drawn from: its own (``meta.json``'s
+    ``index``, else the number of its name, ``seq_00012`` → 12), never its place in the dataset's folder,
+    so a dataset made or perceived in parts (``hcm-generate --only``) gets, sequence by sequence, the
+    observations of the whole one."""
+    index = seq.meta.get("index", int(seq.name.removeprefix("seq_")))
+    if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+        raise FormatError(meta_path, "index", "the sequence's index, a whole number >= 0", repr(index))
+    return index
 
 
 def perceive_sequence(seq: SequenceGT, index: int, *, noise: str | NoisePreset = "paper", seed: int = 0,
@@ -169,7 +180,7 @@ def perceive_dataset(dataset: str | Path, out: str | Path, *, noise: str | Noise
         shutil.rmtree(stale, ignore_errors=True)
     for name in names:
         seq = ds.sequence(name)  # refuses a name the dataset does not have
-        index = ds.sequence_names.index(name)
+        index = sequence_index(seq, ds.root / name / "meta.json")
         obs = perceive_sequence(seq, index, noise=noise, seed=seed, seq_dir=ds.root / name, slam=slam,
                                 work_dir=out / f".colmap-{name}-{os.getpid()}", colmap_options=colmap_options)
         write_observations(out / name, obs)
