@@ -73,12 +73,16 @@ def perception_stamp(dataset: Path, name: str, *, noise: dict[str, Any], seed: i
             "perception_code": _perception_code()}
 
 
+def _tree_files(trees: tuple[str, ...]) -> list[str]:
+    """Every file under these folders of the repository (relative paths), bytecode caches left out."""
+    return sorted(p.relative_to(REPO).as_posix() for tree in trees for p in (REPO / tree).rglob("*")
+                  if p.is_file() and "__pycache__" not in p.parts)
+
+
 @functools.lru_cache(maxsize=1)
 def _perception_code() -> str:
-    files = sorted(p for tree in ("baselines/perception", "hcm") for p in (REPO / tree).rglob("*")
-                   if p.is_file() and "__pycache__" not in p.parts)
-    return hashlib.sha256(json.dumps({p.relative_to(REPO).as_posix(): file_sha256(p) for p in files},
-                                     sort_keys=True).encode()).hexdigest()
+    files = {r: file_sha256(REPO / r) for r in _tree_files(("baselines/perception", "hcm"))}
+    return hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
 
 
 def dataset_identity(dataset: Path) -> dict[str, Any]:
@@ -126,9 +130,7 @@ def code_fingerprint(method: str) -> dict[str, Any]:
     found = json.loads(out.stdout.strip().splitlines()[-1])
     # Methods import the body model, the prior's networks and their weights when they run, not when they
     # are imported: those trees count whole.
-    rels = set(found["files"]) | {p.relative_to(REPO).as_posix() for tree in RUNTIME_TREES
-                                  for p in (REPO / tree).rglob("*")
-                                  if p.is_file() and "__pycache__" not in p.parts}
+    rels = set(found["files"]) | set(_tree_files(RUNTIME_TREES))
     files = {r: file_sha256(REPO / r) for r in sorted(rels)}
     blob = json.dumps({"files": files, "packages": found["packages"]}, sort_keys=True).encode()
     return {"sha256": hashlib.sha256(blob).hexdigest(), "files": files, "packages": found["packages"]}

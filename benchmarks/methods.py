@@ -67,7 +67,7 @@ def table(args: argparse.Namespace) -> None:
                              about=about(args.dataset))
         seconds[m] = time.perf_counter() - t0
     names = scored_names(ledger, list(keys.values()), args.sequences, args.only)
-    other = say_other_ground_truth(ledger, list(keys.values()), args.sequences, args.only)
+    other = say_other_ground_truth(ledger, list(keys.values()), names, args.sequences, args.only)
     if not names:
         raise SystemExit("methods.py: no sequence scored by every method on the same ground truth")
     say_missing(args, names + other)

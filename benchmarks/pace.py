@@ -149,12 +149,13 @@ def scored_names(ledger, keys: list[str], n: int | None, only: tuple[int, ...] |
                   if len({_ground_truth(ledger, k, x) for k in keys}) == 1)
 
 
-def say_other_ground_truth(ledger, keys: list[str], n: int | None, only: tuple[int, ...] | None = None) -> list[str]:
-    """Print, and return, the sequences every method of ``keys`` has a record of that the table leaves out
-    because the records were made from different ground truth (the sha256 of ``spec.json``,
+def say_other_ground_truth(ledger, keys: list[str], names: list[str], n: int | None,
+                           only: tuple[int, ...] | None = None) -> list[str]:
+    """Print, and return, the sequences every method of ``keys`` has a record of that the table
+    (``names``, :func:`scored_names`) leaves out because the records were made from different ground truth (the sha256 of ``spec.json``,
     ``camera.npz``, ``people.npz``): the generator's output changed between them, and the dataset config
     alone cannot tell which is today's. Regenerating those sequences here reruns whatever does not match."""
-    other = sorted(set(_recorded(ledger, keys, n, only)) - set(scored_names(ledger, keys, n, only)))
+    other = sorted(set(_recorded(ledger, keys, n, only)) - set(names))
     if other:
         methods = [ledger.data["methods"][k]["method"] for k in keys]
         print(f"\n{len(other)} sequences left out: {', '.join(methods)} have records of them made from different "
@@ -213,7 +214,7 @@ def accuracy(args: argparse.Namespace) -> None:
     if not args.ledger_only:
         print(f"methods ran in {time.perf_counter() - t0:.0f} s (only what the ledger and the work folder lacked)")
     names = scored_names(ledger, [kd, kp], args.sequences, args.only)
-    other = say_other_ground_truth(ledger, [kd, kp], args.sequences, args.only)
+    other = say_other_ground_truth(ledger, [kd, kp], names, args.sequences, args.only)
     if not names:
         raise SystemExit("pace.py: no sequence scored by both direct and PACE on the same ground truth")
     say_missing(args, names + other)

@@ -186,6 +186,11 @@ def test_observations_of_another_seed_in_the_work_folder_are_made_again(bench, g
         assert ((work / "obs_paper" / "seq_00000" / f).read_bytes()
                 == (args.work / "obs_paper" / "seq_00000" / f).read_bytes())
     assert ledger_file.read_text() == Path(args.ledger).read_text()  # nothing rescored or rerun
+    stamp = work / "obs_paper" / ".made_from" / "seq_00001.json"  # a stamp of another seed
+    stamp.write_text(json.dumps({**json.loads(stamp.read_text()), "seed": 99}))
+    pace.accuracy(_args(pace, gt, work, ledger_file))
+    assert "obs_paper: 1 sequences' observations were made from other ground truth, seed" in capsys.readouterr().out
+    assert json.loads(stamp.read_text())["seed"] == 0
 
 
 def _entry(sha: str, files: dict[str, str]) -> dict:
