@@ -1,10 +1,12 @@
-"""PACE's camera scale s after each stage against the true scale, and how far its people walk, per
-sequence (a diagnosis: it reads the ground truth, which PACE never does).
+"""PACE's (or SLAHMR-style's) camera scale s after each stage against the true scale, and how far its
+people walk, per sequence (a diagnosis: it reads the ground truth, which the methods never do).
 
-    python benchmarks/pace_scale.py DATASET --work DIR [--noise paper]
+    python benchmarks/pace_scale.py DATASET --work DIR [--noise paper] [--method pace|slahmr] [--refit]
 
-``DIR`` is a work folder of ``benchmarks/pace.py`` (its ``pace/logs/seq_*.json``, ``obs_NOISE/`` and the
-stage folders ``pace/stage1 …``). The true scale of a sequence is the Sim(3) scale that maps the SLAM
+``DIR`` is a work folder of ``benchmarks/pace.py`` or ``benchmarks/methods.py`` (its
+``METHOD/logs/seq_*.json``, ``obs_NOISE/`` and the stage folders: PACE's ``pace/stage1 …``,
+SLAHMR-style's ``slahmr/root_fit``, ``slahmr/smooth_fit`` and, for its last phase ``motion_chunks``,
+``slahmr/`` itself). The true scale of a sequence is the Sim(3) scale that maps the SLAM
 camera centres onto the true ones (:func:`hcm.geometry.umeyama`); a camera that does not move has none
 (printed "—"). For each finished sequence: the heuristic, the true camera path, the true scale, PACE's
 initial scale (the least-squares placement, docs/pace.md "Initialisation") and s after each stage, and
@@ -36,6 +38,12 @@ MIN_PATH_M = 0.5
 WALK_EVERY = 6
 #: ``--refit`` shortens the true people's walk to this share of itself to measure the pull of a short walk.
 WALK_GAIN_K = 0.9
+
+
+def fmt_scale(v: float) -> str:
+    """A scale or a ratio of scales: two decimals, or two significant digits below 0.01 (a scale that
+    collapsed, 0.00014, is not 0.00)."""
+    return f"{v:.2f}" if abs(v) >= 0.01 or v == 0 else f"{v:.2g}"
 
 
 def path_length_xy(points: np.ndarray, every: int = WALK_EVERY) -> float:
@@ -163,7 +171,7 @@ def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str,
         cells = {"true people": fit(np.concatenate([p.joints_world for p in people]), *rows, gt.camera),
                  "walk": fit(np.concatenate([shorten_walks(p.joints_world, WALK_GAIN_K) for p in people]), *rows,
                              gt.camera)}
-        pace_s = {s["name"]: s["camera_transform"]["scale"] for s in log["stages"] if "from" not in s}
+        pace_s = stage_scales(log, "pace")
         observed = {t.track_id: t for t in obs.tracks}
         for stage in stages:
             file = work / "pace" / stage / f"{name}.npz"
@@ -197,15 +205,32 @@ def refit_table(ds, work: Path, names: list[str], stages: list[str], noise: str,
         print("\nmedians: " + ", ".join(f"{k} {np.median(v):.3f} (of {len(v)})" for k, v in cols.items()))
 
 
-def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[str]) -> None:
+#: The methods whose logs this script reads, and the phase each writes to its top folder, not a subfolder.
+METHODS = {"pace": None, "slahmr": "motion_chunks"}
+
+
+def stage_scales(log: dict, method: str) -> dict[str, float]:
+    """s after each stage (PACE's plan; the ablation rows, which start from another stage, left out) or
+    each phase (SLAHMR-style's) of one sequence's log."""
+    if method == "slahmr":
+        return {s["name"]: s["scale"] for s in log["stages"]}
+    return {s["name"]: s["camera_transform"]["scale"] for s in log["stages"] if "from" not in s}
+
+
+def stage_folder(work: Path, method: str, stage: str) -> Path:
+    """Where ``method`` wrote its predictions after ``stage``."""
+    return work / method if METHODS[method] == stage else work / method / stage
+
+
+def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[str], method: str = "pace") -> None:
     """The people's walk after each stage over the true walk, per sequence and pooled, from the stage
-    folders ``WORK/pace/STAGE/`` (a stage whose folder is missing is left out)."""
+    folders (:func:`stage_folder`; a stage whose folder is missing is left out)."""
     from evaluation.evaluate import evaluate_sequence
     from hcm.io.predictions import read_prediction
 
-    folders = {s: work / "pace" / s for s in stages if (work / "pace" / s).is_dir()}
+    folders = {s: stage_folder(work, method, s) for s in stages if stage_folder(work, method, s).is_dir()}
     if not folders:
-        print(f"\n{work / 'pace'}: no stage folders (benchmarks/pace.py writes them): no walk table")
+        print(f"\n{work / method}: no stage folders (benchmarks/pace.py and methods.py write them): no walk table")
         return
     print("\nthe people's walk after each stage over the true people's walk (matched tracks, shared frames, "
           f"every {WALK_EVERY}th frame)\n")
@@ -243,13 +268,17 @@ def main() -> None:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--work", type=Path, required=True, help="a benchmarks/pace.py work folder")
     ap.add_argument("--noise", default="paper")
+    ap.add_argument("--method", choices=tuple(METHODS), default="pace", help="whose logs and stage folders")
     ap.add_argument("--refit", action="store_true",
-                    help="also refit s with the people held: the true ones, a shorter walk, PACE's (slow: minutes)")
+                    help="also refit s with the people held: the true ones, a shorter walk, PACE's (slow: minutes; "
+                         "PACE only)")
     args = ap.parse_args()
+    if args.refit and args.method != "pace":
+        ap.error("--refit: PACE's stages only (it refits by stage 1's E_2D)")
     ds = Dataset(args.dataset)
-    logs = sorted((args.work / "pace" / "logs").glob("seq_*.json"))
+    logs = sorted((args.work / args.method / "logs").glob("seq_*.json"))
     if not logs:
-        ap.error(f"{args.work / 'pace' / 'logs'}: no PACE logs (run benchmarks/pace.py first)")
+        ap.error(f"{args.work / args.method / 'logs'}: no {args.method} logs (run benchmarks/pace.py or methods.py first)")
     stages = None
     ratios: dict[str, list[float]] = {}
     moving: set[str] = set()
@@ -261,14 +290,14 @@ def main() -> None:
         centres = seq.camera.centers
         path = float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum())
         truth = true_scale(obs.slam.t_wc, centres) if path >= MIN_PATH_M else None
-        by_stage = {s["name"]: s["camera_transform"]["scale"] for s in log["stages"] if "from" not in s}
+        by_stage = stage_scales(log, args.method)
         if stages is None:
             stages = list(by_stage)
             print("| sequence | camera | path (m) | true s | initial s | " + " | ".join(f"{s} s" for s in stages)
                   + " | initial / true | " + " | ".join(f"{s} / true" for s in stages) + " |")
             print("|---|---|" + "---:|" * (3 + 2 * len(stages) + 1))
         values = {"initial": log["init"]["scale_init"], **by_stage}
-        cells = [f"{v:.2f}" for v in values.values()]
+        cells = [fmt_scale(v) for v in values.values()]
         if truth is None:
             rel = ["—"] * len(values)
         else:
@@ -276,14 +305,14 @@ def main() -> None:
             rel = []
             for k, v in values.items():
                 ratios.setdefault(k, []).append(v / truth)
-                rel.append(f"{v / truth:.2f}")
+                rel.append(fmt_scale(v / truth))
         print(f"| {name} | {seq.meta['camera']['heuristic']} | {path:.2f} | "
               f"{'—' if truth is None else f'{truth:.2f}'} | " + " | ".join(cells) + " | " + " | ".join(rel) + " |")
     if ratios:
         n = len(next(iter(ratios.values())))
         print(f"\nmedian ratio to the true scale over the {n} sequences whose camera moves "
               f"(path ≥ {MIN_PATH_M} m): " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in ratios.items()))
-    walk_table(ds, args.work, [p.stem for p in logs], stages or [], moving)
+    walk_table(ds, args.work, [p.stem for p in logs], stages or [], moving, args.method)
     if args.refit:
         refit_table(ds, args.work, [p.stem for p in logs], stages or [], args.noise, moving)
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -123,17 +124,93 @@ HEADER = ("| {what} | s | s / true s | ATE-S | W-MPJPE | walk (m) | walk / true 
           "|---|---:|---:|---:|---:|---:|---:|")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def print_figures(title: str, what: str, rows: list[tuple[str, Figures]]) -> None:
+    """A table of :class:`Figures`, one row per ``(label, figures)``, under ``title``."""
+    print(f"{title}\n")
+    print(HEADER.format(what=what))
+    for label, f in rows:
+        print(_row(label, f))
+
+
+def traced_sequence(args: argparse.Namespace, exact: list[str], *, who: str):
+    """The sequence ``args.sequence`` of ``args.dataset``, perceived into ``args.work/obs_PRESET`` unless
+    it is there (benchmarks/pace.py's folder for the same preset): ``(preset, observations, ground truth,
+    the camera's path length (m), the true scale or None)``."""
+    from baselines.perception.perceive import perceive_dataset
+    from hcm.errors import HCMInputError
+    from hcm.io.dataset import Dataset
+    from hcm.io.observations import read_observations
+    from pace_scale import MIN_PATH_M, true_scale
+
+    ds = Dataset(args.dataset)
+    if args.sequence not in ds.sequence_names:
+        raise HCMInputError(f"--sequence: {args.dataset} has no sequence {args.sequence!r} "
+                            f"(it has {', '.join(ds.sequence_names[:3])}{' …' if len(ds.sequence_names) > 3 else ''})")
+    preset = trace_preset(args.noise, exact)
+    obs_dir = args.work / f"obs_{preset.name}"
+    if not (obs_dir / args.sequence / "tracks.npz").is_file():
+        perceive_dataset(args.dataset, obs_dir, noise=preset, seed=args.seed, sequences=[args.sequence])
+    obs = read_observations(obs_dir / args.sequence)
+    if obs.slam is None:
+        raise HCMInputError(f"{obs_dir / args.sequence}: no slam.npz; {who} needs the SLAM cameras")
+    gt = ds.sequence(args.sequence)
+    centres = gt.camera.centers
+    path = float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum())
+    return preset, obs, gt, path, true_scale(obs.slam.t_wc, centres) if path >= MIN_PATH_M else None
+
+
+def described(args: argparse.Namespace, preset, obs, gt, path: float, truth: float | None) -> str:
+    """The traced sequence in words, for the report's first line (:func:`traced_sequence`'s values)."""
+    return (f"{args.sequence} of {args.dataset}: camera {gt.meta['camera']['heuristic']}, path {path:.2f} m, "
+            f"{len(gt.people)} people, {len(obs.tracks)} tracks; noise {preset.name}, seed {args.seed}; true s "
+            f"{_fmt(truth, 3)}")
+
+
+def trace_parser(doc: str, *, sequence: str) -> argparse.ArgumentParser:
+    """The arguments a trace of one sequence shares (the dataset, the work folder, the sequence, the
+    perception, the threads); the script adds its own."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--work", type=Path, required=True, help="observations (a benchmarks/pace.py work folder may be reused)")
-    ap.add_argument("--sequence", default="seq_00003")
+    ap.add_argument("--sequence", default=sequence)
     ap.add_argument("--noise", default="paper", help="a perception preset, or 'zero' (exact inputs)")
     ap.add_argument("--exact", default="", help=f"error groups taken away from the preset, among {','.join(EXACT_GROUPS)}")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    return ap
+
+
+def comma_list(ap: argparse.ArgumentParser, flag: str, text: str, allowed, what: str = "") -> list[str]:
+    """The comma-separated names of ``text`` in ``allowed``'s order; one not in ``allowed`` is a usage
+    error (exit 2) naming ``flag``."""
+    given = {x.strip() for x in text.split(",") if x.strip()}
+    bad = sorted(given - set(allowed))
+    if bad:
+        ap.error(f"{flag}: expected {what}among {','.join(allowed)}, got {bad[0]!r}")
+    return [x for x in allowed if x in given]
+
+
+@contextmanager
+def progress_bar(first: str, total: int):
+    """A rich progress bar of ``total`` optimiser steps (the stage, the loss, elapsed time and ETA); yields
+    the optimisers' ``progress(name, step, steps, loss)`` callback, which advances it one step."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("loss {task.fields[loss]}"),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task(first, total=total, loss="—")
+
+        def progress(name: str, step: int, steps: int, loss: float) -> None:
+            bar.update(task, advance=1, description=name, loss=f"{loss:.4g}")
+
+        yield progress
+
+
+def main() -> None:
+    ap = trace_parser(__doc__, sequence="seq_00003")
     ap.add_argument("--steps", type=int, default=500, help="Adam steps of every stage and every traced row")
     ap.add_argument("--trace", default="1,2,3", help="the stages run again one change at a time (1-4)")
-    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     args = ap.parse_args()
     try:
         trace = sorted({int(x) for x in args.trace.split(",") if x.strip()})
@@ -141,10 +218,7 @@ def main() -> None:
         ap.error(f"--trace: expected stage numbers such as 1,2,3, got {args.trace!r}")
     if any(not 1 <= k <= 4 for k in trace):
         ap.error(f"--trace: expected stage numbers in 1..4, got {args.trace!r}")
-    exact = [g for g in EXACT_GROUPS if g in {x.strip() for x in args.exact.split(",") if x.strip()}]
-    bad = sorted({x.strip() for x in args.exact.split(",") if x.strip()} - set(EXACT_GROUPS))
-    if bad:
-        ap.error(f"--exact: expected groups among {','.join(EXACT_GROUPS)}, got {bad[0]!r}")
+    exact = comma_list(ap, "--exact", args.exact, EXACT_GROUPS, "groups ")
     from hcm.errors import HCMInputError
 
     try:
@@ -156,34 +230,16 @@ def main() -> None:
 
 def run(args: argparse.Namespace, trace: list[int], exact: list[str]) -> None:
     import torch
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from baselines.pace.config import PaceConfig
     from baselines.pace.method import optimiser_parts
     from baselines.pace.model import PaceModel
     from baselines.pace.optimize import restore, run_stage, state
     from baselines.pace.problem import build_problem
-    from baselines.perception.perceive import perceive_dataset
-    from hcm.errors import HCMInputError
-    from hcm.io.dataset import Dataset
-    from hcm.io.observations import read_observations
-    from pace_scale import MIN_PATH_M, true_scale
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    ds = Dataset(args.dataset)
-    if args.sequence not in ds.sequence_names:
-        raise HCMInputError(f"--sequence: {args.dataset} has no sequence {args.sequence!r} "
-                            f"(it has {', '.join(ds.sequence_names[:3])}{' …' if len(ds.sequence_names) > 3 else ''})")
-    preset = trace_preset(args.noise, exact)
-    obs_dir = args.work / f"obs_{preset.name}"  # benchmarks/pace.py's folder for the same preset
-    if not (obs_dir / args.sequence / "tracks.npz").is_file():
-        perceive_dataset(args.dataset, obs_dir, noise=preset, seed=args.seed, sequences=[args.sequence])
-    obs = read_observations(obs_dir / args.sequence)
-    gt = ds.sequence(args.sequence)
-    centres = gt.camera.centers
-    path = float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum())
-    truth = true_scale(obs.slam.t_wc, centres) if path >= MIN_PATH_M else None
+    preset, obs, gt, path, truth = traced_sequence(args, exact, who="PACE")
 
     cfg = PaceConfig().with_steps(args.steps)
     stages = cfg.stages
@@ -192,18 +248,10 @@ def run(args: argparse.Namespace, trace: list[int], exact: list[str]) -> None:
     model = PaceModel(build_problem(obs, prior, body, cfg, dtype=dtype), prior, body, cfg)
     planned = [changes(stages[k - 1]) for k in trace]
     total = args.steps * (len(stages) + sum(len(rows) for rows in planned))
-    print(f"{args.sequence} of {args.dataset}: camera {gt.meta['camera']['heuristic']}, path {path:.2f} m, "
-          f"{len(gt.people)} people, {len(obs.tracks)} tracks; noise {preset.name}, seed {args.seed}; true s "
-          f"{_fmt(truth, 3)}; {args.steps} steps a stage, {torch.get_num_threads()} torch threads\n")
+    print(f"{described(args, preset, obs, gt, path, truth)}; {args.steps} steps a stage, "
+          f"{torch.get_num_threads()} torch threads\n")
 
-    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("loss {task.fields[loss]}"),
-               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
-    with Progress(*columns, transient=True) as bar:
-        task = bar.add_task("stage1", total=total, loss="—")
-
-        def progress(name: str, step: int, steps: int, loss: float) -> None:
-            bar.update(task, advance=1, description=name, loss=f"{loss:.4g}")
-
+    with progress_bar("stage1", total) as progress:
         plan = [("initial placement", figures(model, obs, gt, truth))]
         before = {1: state(model)}
         for i, stage in enumerate(stages):
@@ -219,17 +267,12 @@ def run(args: argparse.Namespace, trace: list[int], exact: list[str]) -> None:
                 out.append((label, figures(model, obs, gt, truth)))
             traced[k] = out
 
-    print("the paper's plan, as configured\n")
-    print(HEADER.format(what="after"))
-    for label, f in plan:
-        print(_row(label, f))
+    print_figures("the paper's plan, as configured", "after", plan)
     for k in trace:
         start = plan[k - 1]
-        print(f"\nstage {k} again from the state before it ({start[0]}: s {start[1].scale:.3f}, ATE-S "
-              f"{_fmt(start[1].ate_s)}, walk {start[1].walk_m:.2f} m), one change at a time\n")
-        print(HEADER.format(what=f"stage {k}"))
-        for label, f in traced[k]:
-            print(_row(label, f))
+        print_figures(f"\nstage {k} again from the state before it ({start[0]}: s {start[1].scale:.3f}, ATE-S "
+                      f"{_fmt(start[1].ate_s)}, walk {start[1].walk_m:.2f} m), one change at a time",
+                      f"stage {k}", traced[k])
     print(f"\n{time.perf_counter() - t0:.0f} s")
 
 
