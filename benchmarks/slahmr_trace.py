@@ -44,7 +44,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/pace_trac
 from pace_trace import (EXACT_GROUPS, _fmt, changes, comma_list, described, figures, print_figures,  # noqa: E402
                         progress_bar, trace_parser, traced_sequence)
 
-from baselines.slahmr.method import PHASES, SlahmrOptions, add_arguments, options_from_args  # noqa: E402
+from baselines.slahmr.method import (PHASES, SlahmrOptions, add_arguments, build_model, lbfgs_phase,  # noqa: E402
+                                     options_from_args)
 
 PHASE_NAMES = tuple(PHASES)
 HELD = ("initial", "true")
@@ -76,23 +77,8 @@ def phase_steps(phase: str, n_frames: int, options: SlahmrOptions) -> list[int |
     return [None] * (options.root_iters if phase == "root_fit" else options.smooth_iters)
 
 
-def build_model(obs, options: SlahmrOptions):
-    """SLAHMR-style's model at its initial placement (as ``run_slahmr`` builds it) and the unmasked data
-    weights its phases' horizons are cut from."""
-    from baselines.pace.method import optimiser_parts
-    from baselines.pace.model import PaceModel
-    from baselines.pace.problem import build_problem
-
-    tdtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device="cpu")
-    cfg0 = options.config("root_fit")
-    model = PaceModel(build_problem(obs, prior, body, cfg0, dtype=tdtype), prior, body, cfg0)
-    return model, {"confidence": model.problem.confidence, "pose_weight": model.problem.pose_weight}
-
-
 def run_phase(model, phase: str, options: SlahmrOptions, full: dict, progress) -> None:
-    from baselines.slahmr.method import _lbfgs_phase
-
-    _lbfgs_phase(model, phase, phase_steps(phase, model.problem.n_frames, options), options, full=full,
+    lbfgs_phase(model, phase, phase_steps(phase, model.problem.n_frames, options), options, full=full,
                  progress=progress)
 
 

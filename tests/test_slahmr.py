@@ -5,9 +5,10 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
+import pytest
 import torch
 
-from baselines.slahmr.method import SlahmrOptions, horizon_problem, horizons, run_slahmr
+from baselines.slahmr.method import SlahmrOptions, horizon_problem, horizons, lbfgs_phase, run_slahmr
 from test_glamr import _read
 
 CHEAP = dict(root_iters=3, smooth_iters=3, init_steps=2, chunk_steps=1, chunk_size=40, lbfgs_max_iter=4)
@@ -92,27 +93,47 @@ def test_hcm_baseline_slahmr_is_deterministic_and_refuses_bad_flags(tiny_obs, tm
 
 def test_a_non_finite_energy_puts_the_variables_back_and_ends_the_phase(tiny_obs, monkeypatch):
     """SLAHMR reloads its checkpoint on a NaN loss; ours restores the variables of before the step."""
-    from baselines.pace.method import _prior
-    from baselines.pace.model import PaceModel
     from baselines.pace.optimize import state
-    from baselines.pace.problem import build_problem
-    from baselines.slahmr.method import _lbfgs_phase
-    from hcm.body import get_body_model
+    from baselines.slahmr.method import SlahmrModel, build_model
 
     opts = SlahmrOptions(lbfgs_max_iter=2)
-    cfg = opts.config("root_fit")
-    prior, body = _prior(None, "cpu"), get_body_model("anny", dtype=torch.float32)
-    model = PaceModel(build_problem(_read(tiny_obs), prior, body, cfg), prior, body, cfg)
-    full = {"confidence": model.problem.confidence, "pose_weight": model.problem.pose_weight}
+    model, full = build_model(_read(tiny_obs), opts)
     before = state(model)
-    energy = PaceModel.energy
+    energy = SlahmrModel.energy
 
     def broken(self, terms, **kw):  # finite while L-BFGS steps, NaN when the step is checked
         total, vals, out = energy(self, terms, **kw)
         return (total if torch.is_grad_enabled() else total * float("nan")), vals, out
 
-    monkeypatch.setattr(PaceModel, "energy", broken)
-    log = _lbfgs_phase(model, "root_fit", [None] * 3, opts, full=full, progress=None)
+    monkeypatch.setattr(SlahmrModel, "energy", broken)
+    log = lbfgs_phase(model, "root_fit", [None] * 3, opts, full=full, progress=None)
     assert log["stopped"] == "non-finite energy at step 0" and log["total"] == []
     for k, v in model.vars.state_dict().items():
         assert torch.equal(v, before[k]), k
+
+
+def test_the_smoothness_is_slahmrs_first_difference_of_the_world_joints(tiny_obs):
+    """SLAHMR's ``joints3d_smooth`` is ``½ Σ |J[t+1] − J[t]|²`` within each track (its weights are tuned for
+    it), not PACE's second difference; the other terms are PACE's."""
+    from baselines.pace.model import PaceModel
+    from baselines.slahmr.method import build_model, joint_velocity
+
+    model, _ = build_model(_read(tiny_obs), SlahmrOptions())
+    model.config = SlahmrOptions().config("smooth_fit")
+    p = model.problem
+    with torch.no_grad():
+        total, vals, out = model.energy(("2d", "smooth"))
+        joints = out["joints"].double().numpy()
+        track = p.flat_track.numpy()
+        expected = sum(0.5 * ((joints[i + 1] - joints[i]) ** 2).sum()
+                       for i in range(len(track) - 1) if track[i + 1] == track[i])
+        assert len(set(track)) == 2  # two tracks: the pair across their seam is left out
+        assert float(vals["smooth"]) == pytest.approx(expected, rel=1e-5)
+        pace_total, pace_vals, _ = PaceModel.energy(model, ("2d", "smooth"))
+        assert float(pace_vals["smooth"]) < 0.5 * float(vals["smooth"])  # PACE's term: the changes of the walk
+        assert float(vals["2d"]) == float(pace_vals["2d"])
+        assert float(total) == pytest.approx(0.001 * float(vals["2d"]) + 10.0 * float(vals["smooth"]), rel=1e-6)
+        assert float(model.energy(("2d",))[0]) == float(PaceModel.energy(model, ("2d",))[0])
+    steps = torch.zeros(4, 24, 3, dtype=torch.float64)
+    steps[:, 0, 0] = torch.tensor([0.0, 1.0, 3.0, 6.0])
+    assert float(joint_velocity(steps, torch.tensor([True, False, True]))) == pytest.approx(0.5 * (1 + 9))

@@ -34,16 +34,16 @@ def arc(tmp_path_factory):
 def test_the_pull_on_s_is_the_derivative_of_each_weighted_term(arc):
     import torch
 
-    from baselines.slahmr.method import SlahmrOptions
+    from baselines.slahmr.method import SlahmrOptions, build_model
     from hcm.io.observations import read_observations
 
     trace = _load("slahmr_trace")
     options = SlahmrOptions()
-    model, _ = trace.build_model(read_observations(arc / "work" / "obs_low" / "seq_00000"), options)
+    model, _ = build_model(read_observations(arc / "work" / "obs_low" / "seq_00000"), options)
     pull = trace.pull_on_scale(model, "smooth_fit", options)
     assert set(pull) == {"2d", "beta", "pose", "smooth", "sum"}
     # E_β and E_pose do not see the camera; the smoothness is of the people's world joints, which s does
-    # not move either (s scales the SLAM's camera path alone).
+    # not move either (s scales the SLAM's camera path alone): s is pulled through E_2D only.
     assert pull["beta"] == pull["pose"] == pull["smooth"] == 0.0
     assert pull["sum"] == pytest.approx(pull["2d"])
     assert not model.vars.log_s.requires_grad

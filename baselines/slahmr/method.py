@@ -7,7 +7,8 @@ The SLAM cameras as they are up to one world scale (their rotations kept exactly
 phases with L-BFGS and a strong-Wolfe line search (SLAHMR: lr 1, 20 inner iterations a step):
 
 1. ``root_fit`` (30 steps): each person's root (the windows' ``z_Φ`` and headings) and start, on E_2D
-   and the joints' smoothness (SLAHMR's weight 1);
+   and the joints' smoothness (SLAHMR's ``joints3d_smooth``, ``½ Σ |J[t+1] − J[t]|²`` of the world
+   joints, :func:`joint_velocity`; SLAHMR's weight 1);
 2. ``smooth_fit`` (60 steps): + shape, local pose and the world scale, on E_2D, E_β, E_pose and the
    smoothness (weight 10);
 3. ``motion_chunks``: + the motion prior's terms (E_VAE, E_consist) and the scene's (E_contact,
@@ -17,8 +18,9 @@ phases with L-BFGS and a strong-Wolfe line search (SLAHMR: lr 1, 20 inner iterat
    SLAHMR counts them). Each chunk re-optimises every frame before it, so the cost grows with the
    sequence length as SLAHMR's does.
 
-It is PACE's model and initialisation (:mod:`baselines.pace`) with another schedule and optimiser; our
-motion prior stands in for HuMoR (docs/baselines.md lists what is reproduced and what replaced).
+It is PACE's model and initialisation (:mod:`baselines.pace`) with SLAHMR's smoothness, another schedule
+and another optimiser; our motion prior stands in for HuMoR (docs/baselines.md lists what is reproduced
+and what replaced).
 """
 
 from __future__ import annotations
@@ -30,10 +32,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import torch
+from torch import Tensor
 
 from baselines.pace.config import PaceConfig, Stage
 from baselines.pace.model import PaceModel
 from baselines.pace.optimize import Progress, snapshot
+from baselines.pace.problem import PaceProblem
 from baselines.pace.problem import build_problem
 from baselines.runner import Method, MethodOutput, RunContext
 from hcm.errors import HCMInputError
@@ -91,6 +95,42 @@ class SlahmrOptions:
                 "weights": self.weights, "phases": {k: {"variables": list(v), "terms": list(t)} for k, (v, t) in PHASES.items()}}
 
 
+def joint_velocity(joints: Tensor, valid: Tensor) -> Tensor:
+    """SLAHMR's ``joints3d_smooth``: ``½ Σ |J[t+1] − J[t]|²`` over the world joints ``(F, 24, 3)`` of the
+    flat frames, where ``valid (F − 1,)`` (both frames belong to one track). A first difference, so it
+    weighs the walk itself; PACE's E_smooth is the second difference (docs/baselines.md)."""
+    step = joints[1:] - joints[:-1]
+    return 0.5 * (valid.to(step.dtype)[:, None, None] * step ** 2).sum()
+
+
+class SlahmrModel(PaceModel):
+    """PACE's model with SLAHMR's joints' smoothness as its ``smooth`` term (:func:`joint_velocity`),
+    weighted by ``w_smooth`` (SLAHMR's ``joints3d_smooth`` weights, :data:`SLAHMR_WEIGHTS`)."""
+
+    def __init__(self, problem: PaceProblem, prior, body, config: PaceConfig) -> None:
+        super().__init__(problem, prior, body, config)
+        seg = problem.flat_track
+        self._pair_valid = seg[1:] == seg[:-1]
+
+    def energy(self, terms: tuple[str, ...], *, cache_decoder: bool = False):
+        if "smooth" not in terms:
+            return super().energy(terms, cache_decoder=cache_decoder)
+        total, vals, out = super().energy(tuple(t for t in terms if t != "smooth"), cache_decoder=cache_decoder)
+        vals["smooth"] = joint_velocity(out["joints"], self._pair_valid)
+        return total + self.config.weight("smooth") * vals["smooth"], vals, out
+
+
+def build_model(obs: SequenceObservations, options: SlahmrOptions, *, device: str = "cpu") -> tuple[SlahmrModel, dict[str, Tensor]]:
+    """SLAHMR-style's model at its initial placement (PACE's, docs/pace.md "Initialisation") and the
+    unmasked data weights (``confidence (M, 24)``, ``pose_weight (N, W)``) the horizons are cut from."""
+    from baselines.pace.method import optimiser_parts
+
+    tdtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device=device)
+    cfg0 = options.config("root_fit")
+    model = SlahmrModel(build_problem(obs, prior, body, cfg0, device=device, dtype=tdtype), prior, body, cfg0)
+    return model, {"confidence": model.problem.confidence, "pose_weight": model.problem.pose_weight}
+
+
 def horizons(n_frames: int, *, chunk_size: int, init_steps: int, chunk_steps: int) -> list[int]:
     """The horizon (frames the data terms see) of every step of ``motion_chunks``: ``chunk_size`` for
     the ``init_steps`` first steps, then ``chunk_steps`` steps at each further multiple of ``chunk_size``
@@ -115,7 +155,7 @@ def horizon_problem(problem, full: dict[str, torch.Tensor], horizon: int | None)
     return replace(p, confidence=full["confidence"] * keep[:, None], pose_weight=full["pose_weight"] * take(seen, p.lay.index))
 
 
-def _lbfgs_phase(model: PaceModel, phase: str, steps: list[int | None], options: SlahmrOptions, *,
+def lbfgs_phase(model: PaceModel, phase: str, steps: list[int | None], options: SlahmrOptions, *,
                  full: dict[str, torch.Tensor], progress: Progress | None) -> dict[str, Any]:
     """``len(steps)`` L-BFGS steps of one phase; ``steps[i]`` is step i's horizon (None: every frame)."""
     cfg = options.config(phase)
@@ -173,25 +213,20 @@ def run_slahmr(obs: SequenceObservations, options: SlahmrOptions | None = None, 
                progress: Progress | None = None) -> MethodOutput:
     """The SLAHMR-style method on one sequence's observations: the prediction after ``motion_chunks``,
     ``root_fit`` and ``smooth_fit`` as variants, and a log."""
-    from baselines.pace.method import optimiser_parts
-
     options = options or SlahmrOptions()
     if obs.slam is None:
         raise HCMInputError(f"{obs.name}: no slam.npz; the SLAHMR-style method needs the SLAM cameras")
     t0 = time.perf_counter()
-    tdtype, prior, body = optimiser_parts(obs, prior_weights=options.prior_weights, dtype=options.dtype, device=device)
-    cfg0 = options.config("root_fit")
-    problem = build_problem(obs, prior, body, cfg0, device=device, dtype=tdtype)
-    model = PaceModel(problem, prior, body, cfg0)
-    full = {"confidence": problem.confidence, "pose_weight": problem.pose_weight}
+    model, full = build_model(obs, options, device=device)
+    problem = model.problem
     t_init = time.perf_counter() - t0
     logs, variants = [], {}
     for phase, n in (("root_fit", options.root_iters), ("smooth_fit", options.smooth_iters)):
-        logs.append(_lbfgs_phase(model, phase, [None] * n, options, full=full, progress=progress))
+        logs.append(lbfgs_phase(model, phase, [None] * n, options, full=full, progress=progress))
         variants[phase] = snapshot(model, obs.tracks)
     steps = horizons(problem.n_frames, chunk_size=options.chunk_size, init_steps=options.init_steps,
                      chunk_steps=options.chunk_steps)
-    logs.append(_lbfgs_phase(model, "motion_chunks", steps, options, full=full, progress=progress))
+    logs.append(lbfgs_phase(model, "motion_chunks", steps, options, full=full, progress=progress))
     log = {"sequence": obs.name, "device": str(device), "dtype": options.dtype, "init": problem.report,
            "init_seconds": round(t_init, 3), "stages": logs, "wall_seconds": round(time.perf_counter() - t0, 3),
            "torch_threads": torch.get_num_threads()}
