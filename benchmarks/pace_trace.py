@@ -130,6 +130,7 @@ def print_figures(title: str, what: str, rows: list[tuple[str, Figures]]) -> Non
     print(HEADER.format(what=what))
     for label, f in rows:
         print(_row(label, f))
+    sys.stdout.flush()  # a long trace's tables show as they are done
 
 
 def traced_sequence(args: argparse.Namespace, exact: list[str], *, who: str):

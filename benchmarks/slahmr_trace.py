@@ -106,6 +106,17 @@ def pull_on_scale(model, phase: str, options: SlahmrOptions) -> dict[str, float]
     return out
 
 
+def print_pulls(pulls: list[tuple[str, dict[str, float]]]) -> None:
+    """The table of :func:`pull_on_scale`'s values, one row per ``(state, pulls)``."""
+    terms = sorted({k for _, p in pulls for k in p if k != "sum"})
+    print("\nthe pull on s: w · ∂E/∂log s per term (positive: gradient descent lowers s)\n")
+    print("| state | " + " | ".join(f"E_{k}" for k in terms) + " | sum |")
+    print("|---|" + "---:|" * (len(terms) + 1))
+    for label, p in pulls:
+        print(f"| {label} | " + " | ".join(f"{p[k]:.4g}" if k in p else "—" for k in terms) + f" | {p['sum']:.4g} |")
+    sys.stdout.flush()
+
+
 def held_stages(options: SlahmrOptions) -> dict:
     """Every phase's stage without the ``camera_scale`` group."""
     out = {}
@@ -155,6 +166,7 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
     print(f"{described(args, preset, obs, gt, path, truth)}; SLAHMR's schedule ({schedule} L-BFGS steps), "
           f"{torch.get_num_threads()} torch threads\n")
 
+    # Each table is printed as soon as its runs are done (a long trace stopped early keeps what it did).
     with progress_bar("root_fit", total) as progress:
         initial = state(model)
         plan = [("initial placement", figures(model, obs, gt, truth))]
@@ -168,15 +180,17 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
             plan.append((phase, figures(model, obs, gt, truth)))
             if frees_s:
                 pulls.append((f"after {phase}", pull_on_scale(model, phase, options)))
-        traced_rows = {}
+        print_figures("SLAHMR's schedule, as configured", "after", plan)
+        print_pulls(pulls)
         for phase, rows in planned.items():
             out = []
             for label, stage in rows:
                 restore(model, before[phase])
                 run_phase(model, phase, traced(options, {phase: stage}), full, progress)
                 out.append((label, figures(model, obs, gt, truth)))
-            traced_rows[phase] = out
-        held_rows = {}
+            start = plan[PHASE_NAMES.index(phase)]
+            print_figures(f"\n{phase} again from the state before it ({start[0]}: s {start[1].scale:.3f}, ATE-S "
+                          f"{_fmt(start[1].ate_s)}, walk {start[1].walk_m:.2f} m), one change at a time", phase, out)
         for how in held:
             restore(model, initial)
             if how == "true":
@@ -187,23 +201,8 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
             for phase in PHASE_NAMES:
                 run_phase(model, phase, held_opts, full, progress)
                 rows.append((phase, figures(model, obs, gt, truth)))
-            held_rows[how] = rows
-
-    print_figures("SLAHMR's schedule, as configured", "after", plan)
-    terms = sorted({k for _, p in pulls for k in p if k != "sum"})
-    print("\nthe pull on s: w · ∂E/∂log s per term (positive: gradient descent lowers s)\n")
-    print("| state | " + " | ".join(f"E_{k}" for k in terms) + " | sum |")
-    print("|---|" + "---:|" * (len(terms) + 1))
-    for label, p in pulls:
-        print(f"| {label} | " + " | ".join(f"{p[k]:.4g}" if k in p else "—" for k in terms) + f" | {p['sum']:.4g} |")
-    for phase in trace:
-        start = plan[PHASE_NAMES.index(phase)]
-        print_figures(f"\n{phase} again from the state before it ({start[0]}: s {start[1].scale:.3f}, ATE-S "
-                      f"{_fmt(start[1].ate_s)}, walk {start[1].walk_m:.2f} m), one change at a time",
-                      phase, traced_rows[phase])
-    for how, rows in held_rows.items():
-        what = "the initial placement's" if how == "initial" else "the true scale (a ground-truth input)"
-        print_figures(f"\nthe whole schedule with s held at {what}", "after", rows)
+            what = "the initial placement's" if how == "initial" else "the true scale (a ground-truth input)"
+            print_figures(f"\nthe whole schedule with s held at {what}", "after", rows)
     print(f"\n{time.perf_counter() - t0:.0f} s")
 
 
