@@ -223,9 +223,10 @@ def stage_folder(work: Path, method: str, stage: str) -> Path:
 
 
 def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[str], method: str = "pace") -> None:
-    """The people's walk after each stage over the true walk, per sequence and pooled, from the stage
-    folders (:func:`stage_folder`; a stage whose folder is missing is left out)."""
-    from evaluation.evaluate import evaluate_sequence
+    """The people's walk after each stage over the true walk, per sequence and pooled, then W-MPJPE and
+    ATE-S after each stage, from the stage folders (:func:`stage_folder`; a stage whose folder is missing
+    is left out)."""
+    from evaluation.evaluate import evaluate_sequence, pooled_from_sums
     from hcm.io.predictions import read_prediction
 
     folders = {s: stage_folder(work, method, s) for s in stages if stage_folder(work, method, s).is_dir()}
@@ -237,16 +238,22 @@ def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[
     print("| sequence | camera | true walk (m) | " + " | ".join(folders) + " |")
     print("|---|---|" + "---:|" * (1 + len(folders)))
     sums = {k: {s: [0.0, 0.0] for s in folders} for k in ("all", "moving")}
+    errors: dict[str, list[str]] = {}
     for name in names:
         gt = ds.sequence(name)
         cells, true_m = [], None
+        errors[name] = []
         for stage, folder in folders.items():
             file = folder / f"{name}.npz"
             if not file.is_file():
                 cells.append("—")
+                errors[name].append("—")
                 continue
             pred = read_prediction(file, n_frames=gt.n_frames, n_people=len(gt.people))
-            walked, true = walks(gt, pred, evaluate_sequence(gt, pred))
+            result = evaluate_sequence(gt, pred)
+            figures = pooled_from_sums([result.sums_counts()])
+            errors[name].append(" / ".join("—" if figures[m] is None else f"{figures[m]:.1f}" for m in ("W-MPJPE", "ATE-S")))
+            walked, true = walks(gt, pred, result)
             true_m = true
             cells.append("—" if true <= 0 else f"{walked / true:.2f}")
             for k in ("all", "moving") if name in moving else ("all",):
@@ -258,6 +265,11 @@ def walk_table(ds, work: Path, names: list[str], stages: list[str], moving: set[
         vals = [f"{st} {w / t:.2f}" for st, (w, t) in sums[k].items() if t > 0]
         if vals:
             print(f"\npooled walk / true walk, {label}: " + ", ".join(vals))
+    print("\nW-MPJPE / ATE-S (mm) after each stage\n")
+    print("| sequence | " + " | ".join(folders) + " |")
+    print("|---|" + "---:|" * len(folders))
+    for name, cells in errors.items():
+        print(f"| {name} | " + " | ".join(cells) + " |")
 
 
 def main() -> None:

@@ -113,3 +113,38 @@ def test_pace_scale_reads_either_methods_logs_and_stage_folders(tmp_path):
     r = subprocess.run([sys.executable, str(BENCH / "pace_scale.py"), str(tmp_path), "--work", str(tmp_path),
                         "--method", "slahmr", "--refit"], capture_output=True, text=True)
     assert r.returncode == 2 and "--refit: PACE's stages only" in r.stderr
+
+
+def test_pace_scale_prints_slahmr_styles_scale_walk_and_errors_per_phase(tiny_dataset, tmp_path):
+    """A work folder as benchmarks/methods.py leaves it for SLAHMR-style (logs, ``root_fit/``,
+    ``smooth_fit/``, the last phase on top), with the ground truth as ``root_fit``'s people and a similarity
+    of half its size as the last phase's: the script reads the right folder for each phase."""
+    import json
+
+    from baselines.perception.perceive import perceive_dataset
+    from hcm.fixtures import make_prediction
+    from hcm.io.predictions import write_prediction
+
+    gt, seqs = tiny_dataset
+    work = tmp_path / "work"
+    perceive_dataset(gt, work / "obs_low", noise="low", seed=0, sequences=["seq_00000"])
+    rng = np.random.default_rng(1)
+    half = (0.5, np.eye(3), np.array([1.0, 0.0, 0.0]))
+    for sub, pred in (("root_fit", make_prediction(seqs[0], rng)),
+                      ("smooth_fit", make_prediction(seqs[0], rng, joint_noise=0.05)),
+                      ("", make_prediction(seqs[0], rng, similarity=half))):
+        write_prediction(work / "slahmr" / sub / "seq_00000.npz", pred)
+    log = {"init": {"scale_init": 2.0}, "stages": [{"name": "root_fit", "scale": 2.0}, {"name": "smooth_fit", "scale": 1.5e-4},
+                                                  {"name": "motion_chunks", "scale": 3.0}]}
+    (work / "slahmr" / "logs").mkdir(parents=True)
+    (work / "slahmr" / "logs" / "seq_00000.json").write_text(json.dumps(log))
+    r = subprocess.run([sys.executable, str(BENCH / "pace_scale.py"), str(gt), "--work", str(work), "--noise", "low",
+                        "--method", "slahmr"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    row = next(line for line in r.stdout.splitlines() if line.startswith("| seq_00000 | arc | ") and "0.00015" in line)
+    assert "| 2.00 | 2.00 | 0.00015 | 3.00 |" in row
+    walk = _table(r.stdout, "the people's walk after each stage")
+    assert walk["seq_00000"][2:] == ["1.00", walk["seq_00000"][3], "0.50"]
+    errors = _table(r.stdout, "W-MPJPE / ATE-S (mm) after each stage")
+    assert errors["seq_00000"][0].startswith("0.0 / ")                        # the ground truth itself
+    assert float(errors["seq_00000"][1].split(" / ")[0]) > 10.0                # 5 cm of noise a joint
