@@ -20,13 +20,15 @@ alone at its defaults (``baselines/slahmr/method.py``: SLAHMR's schedule and wei
 3. **One change at a time** (``--trace``, phases ``root_fit`` and ``smooth_fit``): each traced phase
    run again from the state the schedule left before it, once as configured and once per change: each
    of its terms but E_2D left out, then each of its variable groups held (``camera_scale held``: s and
-   the first camera's height as the phase found them).
+   the first camera's height as the phase found them); ``root_fit`` also with the prior's E_VAE and
+   E_consist added (PACE's weights), which it lacks.
 4. **The whole schedule with s held** (``--held``): ``initial``, s (and h0) held at the initial
    placement's values through every phase; ``true``, s set to the true scale (a ground-truth input, the
    rest of the placement as estimated) and held. Each row is a full run of SLAHMR's schedule.
 
 A one-person 300-frame sequence takes 10-20 minutes a full schedule on one core, so the default
-(``--held initial,true``) takes about an hour there; ``--held ''`` leaves part 4 out.
+(``--held initial,true``) takes about an hour there; ``--held ''`` leaves part 4 out, and ``--until
+root_fit`` (or ``smooth_fit``) stops the schedules after that phase.
 """
 
 from __future__ import annotations
@@ -106,6 +108,16 @@ def pull_on_scale(model, phase: str, options: SlahmrOptions) -> dict[str, float]
     return out
 
 
+def traced_changes(stage) -> list[tuple[str, object]]:
+    """benchmarks/pace_trace.py's one-at-a-time changes of ``stage``, and, where the phase frees the
+    windows' root latents without the prior's terms (``root_fit``), the phase with E_VAE and E_consist
+    added at PACE's weights: what PACE's plan never leaves out when it frees them."""
+    rows = changes(stage)
+    if "root" in stage.variables and "vae" not in stage.terms:
+        rows.append(("with E_vae and E_consist", replace(stage, terms=stage.terms + ("vae", "consist"))))
+    return rows
+
+
 def print_pulls(pulls: list[tuple[str, dict[str, float]]]) -> None:
     """The table of :func:`pull_on_scale`'s values, one row per ``(state, pulls)``."""
     terms = sorted({k for _, p in pulls for k in p if k != "sum"})
@@ -130,9 +142,13 @@ def main() -> None:
     ap = trace_parser(__doc__, sequence="seq_00010")
     ap.add_argument("--trace", default="smooth_fit", help="phases run again one change at a time, among root_fit,smooth_fit")
     ap.add_argument("--held", default="initial,true", help="whole schedules with s held: initial, true (or '')")
+    ap.add_argument("--until", choices=PHASE_NAMES, default=PHASE_NAMES[-1],
+                    help="the last phase of the schedule run (as configured and held); default: all of it")
     add_arguments(ap)  # SLAHMR-style's own flags (its schedule, its prior); the defaults are SLAHMR's
     args = ap.parse_args()
     trace = comma_list(ap, "--trace", args.trace, ("root_fit", "smooth_fit"), "phases ")
+    if any(PHASE_NAMES.index(ph) > PHASE_NAMES.index(args.until) for ph in trace):
+        ap.error(f"--trace: {args.trace!r} has a phase after --until {args.until}")
     held = comma_list(ap, "--held", args.held, HELD)
     exact = comma_list(ap, "--exact", args.exact, EXACT_GROUPS, "groups ")
     from hcm.errors import HCMInputError
@@ -160,8 +176,9 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
     t0 = time.perf_counter()
     model, full = build_model(obs, options)
     n = model.problem.n_frames
-    planned = {ph: changes(options.config(ph).stages[0]) for ph in trace}
-    schedule = sum(len(phase_steps(ph, n, options)) for ph in PHASE_NAMES)
+    phases = PHASE_NAMES[:PHASE_NAMES.index(args.until) + 1]
+    planned = {ph: traced_changes(options.config(ph).stages[0]) for ph in trace}
+    schedule = sum(len(phase_steps(ph, n, options)) for ph in phases)
     total = schedule * (1 + len(held)) + sum(len(phase_steps(ph, n, options)) * len(rows) for ph, rows in planned.items())
     print(f"{described(args, preset, obs, gt, path, truth)}; SLAHMR's schedule ({schedule} L-BFGS steps), "
           f"{torch.get_num_threads()} torch threads\n")
@@ -171,7 +188,7 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
         initial = state(model)
         plan = [("initial placement", figures(model, obs, gt, truth))]
         before, pulls = {}, []
-        for phase in PHASE_NAMES:
+        for phase in phases:
             before[phase] = state(model)
             frees_s = "camera_scale" in options.config(phase).stages[0].variables
             if frees_s:
@@ -198,7 +215,7 @@ def run(args: argparse.Namespace, trace: list[str], held: list[str], exact: list
                     model.vars.log_s.fill_(float(np.log(truth)))
             rows = [("start", figures(model, obs, gt, truth))]
             held_opts = traced(options, held_stages(options))
-            for phase in PHASE_NAMES:
+            for phase in phases:
                 run_phase(model, phase, held_opts, full, progress)
                 rows.append((phase, figures(model, obs, gt, truth)))
             what = "the initial placement's" if how == "initial" else "the true scale (a ground-truth input)"

@@ -80,6 +80,20 @@ def test_trace_on_a_tiny_sequence(arc):
     assert {cells[1] for cells in true.values()} == {"1.00"}  # s / true s
 
 
+def test_trace_of_root_fit_alone_adds_the_priors_terms(arc):
+    r = subprocess.run([sys.executable, str(BENCH / "slahmr_trace.py"), str(arc / "gt"), "--work", str(arc / "work"),
+                        "--sequence", "seq_00000", "--noise", "low", "--threads", "1", "--until", "root_fit",
+                        "--trace", "root_fit", "--held", "", *SHORT], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    plan = _table(r.stdout, "SLAHMR's schedule")
+    assert list(plan) == ["initial placement", "root_fit"]
+    rows = _table(r.stdout, "root_fit again")
+    assert list(rows) == ["as configured", "without E_smooth", "start held", "root held", "with E_vae and E_consist"]
+    assert rows["as configured"] == plan["root_fit"]
+    assert rows["root held"][3] != rows["as configured"][3]  # W-MPJPE: the root is what root_fit moves most
+    assert "the whole schedule" not in r.stdout
+
+
 def test_trace_refuses_a_bad_phase_a_bad_hold_and_a_static_camera_with_the_true_scale(tiny_dataset, tmp_path):
     gt, seqs = tiny_dataset
 
@@ -89,6 +103,8 @@ def test_trace_refuses_a_bad_phase_a_bad_hold_and_a_static_camera_with_the_true_
 
     r = trace("--trace", "motion_chunks")
     assert r.returncode == 2 and "--trace: expected phases among root_fit,smooth_fit, got 'motion_chunks'" in r.stderr
+    r = trace("--trace", "smooth_fit", "--until", "root_fit")
+    assert r.returncode == 2 and "has a phase after --until root_fit" in r.stderr
     r = trace("--held", "zero")
     assert r.returncode == 2 and "--held: expected among initial,true, got 'zero'" in r.stderr
     r = trace("--sequence", "seq_00042")
