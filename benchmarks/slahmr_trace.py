@@ -119,7 +119,10 @@ def traced_changes(stage) -> list[tuple[str, object]]:
 
 
 def print_pulls(pulls: list[tuple[str, dict[str, float]]]) -> None:
-    """The table of :func:`pull_on_scale`'s values, one row per ``(state, pulls)``."""
+    """The table of :func:`pull_on_scale`'s values, one row per ``(state, pulls)`` (none: no phase run
+    frees s, nothing printed)."""
+    if not pulls:
+        return
     terms = sorted({k for _, p in pulls for k in p if k != "sum"})
     print("\nthe pull on s: w · ∂E/∂log s per term (positive: gradient descent lowers s)\n")
     print("| state | " + " | ".join(f"E_{k}" for k in terms) + " | sum |")

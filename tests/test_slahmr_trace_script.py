@@ -91,7 +91,7 @@ def test_trace_of_root_fit_alone_adds_the_priors_terms(arc):
     assert list(rows) == ["as configured", "without E_smooth", "start held", "root held", "with E_vae and E_consist"]
     assert rows["as configured"] == plan["root_fit"]
     assert rows["root held"][3] != rows["as configured"][3]  # W-MPJPE: the root is what root_fit moves most
-    assert "the whole schedule" not in r.stdout
+    assert "the whole schedule" not in r.stdout and "the pull on s" not in r.stdout  # no phase run frees s
 
 
 def test_trace_refuses_a_bad_phase_a_bad_hold_and_a_static_camera_with_the_true_scale(tiny_dataset, tmp_path):
