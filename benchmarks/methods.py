@@ -1,10 +1,7 @@
-"""The paper's Table 1 on our data: direct, GLAMR-style, SLAHMR-style and PACE on the same observations,
-and their runtime curve.
+"""The paper's Table 1 on our data: direct, GLAMR-style, SLAHMR-style and PACE on the same observations.
 
     python benchmarks/methods.py DATASET --work DIR [--ledger FILE.json] [--methods direct,glamr,slahmr,pace]
                                  [--sequences N] [--only I,LO-HI] [--workers N] [--noise paper] [--seed 0]
-    python benchmarks/methods.py --runtime [--methods pace,glamr,slahmr] [--frames 250 500 1000 2000]
-                                 [--people 4] [--plot docs/img/runtime.png]
 
 With a DATASET: the observations of ``benchmarks/pace.py`` (``WORK/obs_NOISE``, perceived once and
 shared, so a work folder of that benchmark is reused as it is: its ``direct`` and ``pace`` folders are
@@ -13,29 +10,22 @@ each sequence scored into the ledger as it finishes (``--ledger``: benchmarks/le
 benchmarks/pace.py; a sequence another machine scored counts without being here), and printed: our table, the paper's rows for the same methods, and the paper's
 order checked (W-MPJPE and ATE-S: PACE best, SLAHMR second; GLAMR worst on ATE).
 
-With ``--runtime``: each method's wall time on fixture sequences (hcm.fixtures, simulated perception, no
-rendering) of each ``--frames`` length with ``--people`` people, one process, the fitted power-law
-exponent per method, and a log-log plot. The methods run at their defaults, which for SLAHMR-style is
-SLAHMR's schedule: hours at 2000 frames on two CPU cores (docs/baselines.md).
+Their runtime curve is ``benchmarks/runtime.py``.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from pace import add_selection, pace_options, parse_selection, perceived  # noqa: E402  (benchmarks/pace.py: the shared observations and PACE run)
 
-from evaluation.paper import COLUMNS, HCM_TABLE, LABELS, row_for  # noqa: E402
+from runtime import METHODS, parse_methods  # noqa: E402  (benchmarks/runtime.py: the same four methods)
 
-METHODS = ("direct", "glamr", "slahmr", "pace")
+from evaluation.paper import COLUMNS, HCM_TABLE, LABELS, row_for  # noqa: E402
 
 
 def _fmt(v) -> str:
@@ -112,61 +102,6 @@ def order_checks(overall: dict[str, dict[str, float | None]]) -> list[tuple[str,
             ("ATE: GLAMR-style worst", worst("ATE", "glamr"))]
 
 
-def runtime(args: argparse.Namespace) -> None:
-    import torch
-
-    from baselines.perception.perceive import perceive_dataset
-    from baselines.runner import RunContext, get_method
-    from hcm.fixtures import make_dataset
-    from hcm.io.observations import read_observations
-
-    print(f"runtime, {args.people} people, one process, {torch.get_num_threads()} torch threads, "
-          f"each method at its defaults\n")
-    print("| method | " + " | ".join(f"{n} frames (s)" for n in args.frames) + " | exponent |")
-    print("|---|" + "---|" * (len(args.frames) + 1))
-    curves = {}
-    with tempfile.TemporaryDirectory(prefix="hcm-methods-rt-") as tmp:
-        obs = {}
-        for n in args.frames:
-            root = Path(tmp) / f"f{n}"
-            make_dataset(root / "gt", np.random.default_rng(n), n_sequences=1, n_frames=n, n_people=args.people,
-                         width=640, height=360, heuristics=("arc",))
-            perceive_dataset(root / "gt", root / "obs", noise="paper", seed=0)
-            obs[n] = read_observations(root / "obs" / "seq_00000")
-        for m in args.methods:
-            method = get_method(m)
-            times = []
-            for n in args.frames:
-                t0 = time.perf_counter()
-                method.run(obs[n], _options(m, variants=False), RunContext(device=args.device, seed=0, threads=torch.get_num_threads()))
-                times.append(time.perf_counter() - t0)
-            slope = float(np.polyfit(np.log(args.frames), np.log(times), 1)[0]) if len(times) > 1 else math.nan
-            curves[m] = (times, slope)
-            exponent = "—" if math.isnan(slope) else f"{slope:.2f}"  # one length has no exponent
-            print(f"| {m} | " + " | ".join(f"{t:.1f}" for t in times) + f" | {exponent} |")
-    if args.plot:
-        plot_runtime(args.frames, curves, args.plot)
-        print(f"\nplot → {args.plot}")
-
-
-def plot_runtime(frames: list[int], curves: dict[str, tuple[list[float], float]], out: Path) -> None:
-    """Wall time against frames, log-log, one line per method with its fitted exponent."""
-    from evaluation.plots import new_figure
-    from hcm.io.atomic import atomic_open
-
-    fig = new_figure(figsize=(5.5, 4.0))
-    ax = fig.add_subplot()
-    for m, (times, slope) in curves.items():
-        ax.loglog(frames, times, marker="o", label=f"{m} (exponent {slope:.2f})")
-    ax.set_xlabel("frames")
-    ax.set_ylabel("wall time (s)")
-    ax.set_xticks(frames, [str(f) for f in frames])
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    with atomic_open(out, "wb") as f:
-        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dataset", type=Path, nargs="?")
@@ -178,24 +113,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     add_selection(ap)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--runtime", action="store_true", help="the runtime curve instead of the table")
-    ap.add_argument("--frames", type=int, nargs="+", default=[250, 500, 1000, 2000])
-    ap.add_argument("--people", type=int, default=4)
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--plot", type=Path, default=None, metavar="PNG", help="the runtime curve's log-log plot")
     args = ap.parse_args()
     parse_selection(ap, args)
-    default = ("pace", "glamr", "slahmr") if args.runtime else METHODS
-    args.methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else default
-    bad = [m for m in args.methods if m not in METHODS]
-    if bad:
-        ap.error(f"--methods: unknown method {bad[0]!r}; expected among {', '.join(METHODS)}")
-    if args.runtime:
-        runtime(args)
-    elif args.dataset is None or args.work is None:
-        ap.error("a DATASET and --work are needed (or --runtime)")
-    else:
-        table(args)
+    args.methods = parse_methods(ap, args.methods)
+    if args.dataset is None or args.work is None:
+        ap.error("a DATASET and --work are needed")
+    table(args)
 
 
 if __name__ == "__main__":

@@ -378,9 +378,7 @@ def runtime(args: argparse.Namespace) -> None:
     import torch
 
     from baselines.pace.method import run_pace
-    from baselines.perception.perceive import perceive_dataset
-    from hcm.fixtures import make_dataset
-    from hcm.io.observations import read_observations
+    from runtime import fixture_observations
 
     opts = pace_options(args.steps, args.config, variants=False)
     print(f"PACE runtime, all four stages of {args.steps} steps, {args.people} people, one process, "
@@ -389,12 +387,9 @@ def runtime(args: argparse.Namespace) -> None:
     print("|---|---|---|---|")
     times = []
     with tempfile.TemporaryDirectory(prefix="hcm-pace-rt-") as tmp:
+        observations = fixture_observations(Path(tmp))  # benchmarks/runtime.py's sequences
         for n in args.frames:
-            root = Path(tmp) / f"f{n}"
-            make_dataset(root / "gt", np.random.default_rng(n), n_sequences=1, n_frames=n, n_people=args.people,
-                         width=640, height=360, heuristics=("arc",))
-            perceive_dataset(root / "gt", root / "obs", noise="paper", seed=0)
-            obs = read_observations(root / "obs" / "seq_00000")
+            obs = observations(args.people, n)
             t0 = time.perf_counter()
             res = run_pace(obs, opts, device=args.device)
             dt = time.perf_counter() - t0

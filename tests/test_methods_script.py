@@ -1,4 +1,4 @@
-"""``benchmarks/methods.py`` (docs/baselines.md): the paper's order checks and the runtime plot."""
+"""``benchmarks/methods.py`` (docs/baselines.md): the paper's order checks and the table's flags."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "methods.py"
 
@@ -33,15 +32,8 @@ def test_order_checks_follow_the_papers_table(script):
     assert [ok for _, ok in script.order_checks(no_glamr)] == ["yes", "yes", "not measured"]
 
 
-def test_runtime_plot_is_a_log_log_picture(script, tmp_path):
-    out = tmp_path / "runtime.png"
-    script.plot_runtime([250, 500, 1000], {"pace": ([10.0, 14.0, 20.0], 0.5), "slahmr": ([30.0, 110.0, 450.0], 1.95)}, out)
-    img = np.asarray(Image.open(out).convert("RGB"))
-    assert img.shape[0] > 200 and img.shape[1] > 300 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
-
-
 def test_unknown_method_is_refused(tmp_path):
-    r = subprocess.run([sys.executable, str(SCRIPT), "--runtime", "--methods", "nope"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, str(SCRIPT), "--methods", "nope"], capture_output=True, text=True)
     assert r.returncode == 2 and "--methods: unknown method 'nope'" in r.stderr
 
 
