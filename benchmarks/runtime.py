@@ -25,6 +25,10 @@ method's code fingerprint (``benchmarks/ledger.py``); a rerun with other setting
 method whose code changed is measured again. ``--max-seconds S``: once a method's point took more than S,
 its longer lengths at that number of people are skipped (said so in the table), since each is longer still.
 ``--table-only`` prints the table and the plot of what ``--results`` holds (a point missing shows as —).
+
+A run that ended a phase early (SLAHMR-style's L-BFGS meeting a non-finite energy: its log's ``stopped``)
+did not run its schedule, so its time is not the schedule's cost: the point is kept with the reason, shown
+as "stopped" in the table, drawn as a cross, and left out of the exponents and the checks.
 """
 
 from __future__ import annotations
@@ -102,6 +106,8 @@ class Results:
     def __init__(self, path: Path | None, settings: dict[str, Any], code: dict[str, str]):
         self.path, self.settings, self.code = path, settings, dict(code)
         self.points: dict[tuple[str, int, int], float] = {}
+        #: Points whose run ended a phase early, with why (``stopped_phases``).
+        self.stopped: dict[tuple[str, int, int], str] = {}
         if path is not None and path.exists():
             self._load(path)
 
@@ -126,23 +132,44 @@ class Results:
                 raise HCMInputError(f"{path}: key 'points': expected method, people, frames, seconds in {p!r}") from None
             if m not in stale:
                 self.points[(m, people, frames)] = seconds
+                if p.get("stopped"):
+                    self.stopped[(m, people, frames)] = str(p["stopped"])
         # Methods not run now keep their fingerprint, so their points stay checked against their code.
         self.code = {**{m: sha for m, sha in d.get("code", {}).items() if m not in stale}, **self.code}
 
-    def add(self, method: str, people: int, frames: int, seconds: float) -> None:
+    def add(self, method: str, people: int, frames: int, seconds: float, stopped: str | None = None) -> None:
         self.points[(method, people, frames)] = seconds
+        if stopped:
+            self.stopped[(method, people, frames)] = stopped
         if self.path is not None:
             from hcm.io.atomic import write_json
 
-            points = [{"method": m, "people": p, "frames": f, "seconds": round(s, 3)}
+            points = [{"method": m, "people": p, "frames": f, "seconds": round(s, 3),
+                       **({"stopped": self.stopped[(m, p, f)]} if (m, p, f) in self.stopped else {})}
                       for (m, p, f), s in sorted(self.points.items())]
             write_json(self.path, {"format": RESULTS_FORMAT, "version": RESULTS_VERSION, "settings": self.settings,
                                    "code": self.code, "points": points})
 
-    def curve(self, method: str, people: int, frames: list[int]) -> tuple[list[int], list[float]]:
-        """The measured lengths of one line, in ``frames``' order, and their seconds."""
-        got = [(f, self.points[(method, people, f)]) for f in frames if (method, people, f) in self.points]
+    def curve(self, method: str, people: int, frames: list[int], *,
+              stopped: bool = False) -> tuple[list[int], list[float]]:
+        """The lengths of one line whose runs ran their whole schedule (``stopped=True``: those that ended
+        a phase early instead), in ``frames``' order, and their seconds."""
+        got = [(f, self.points[(method, people, f)]) for f in frames
+               if (method, people, f) in self.points and ((method, people, f) in self.stopped) == stopped]
         return [f for f, _ in got], [s for _, s in got]
+
+    def complete(self, method: str, people: int, frames: int) -> float | None:
+        """The seconds of a point whose run ran its whole schedule, or None."""
+        key = (method, people, frames)
+        return None if key in self.stopped else self.points.get(key)
+
+
+def stopped_phases(output: Any) -> str | None:
+    """Why a method's run ended a phase early (its log's ``stages[i].stopped``, as SLAHMR-style's), or None."""
+    log = getattr(output, "log", None)
+    stages = log.get("stages", []) if isinstance(log, dict) else []
+    why = [f"{s.get('name', '?')}: {s['stopped']}" for s in stages if isinstance(s, dict) and s.get("stopped")]
+    return "; ".join(why) or None
 
 
 def skip_reason(results: Results, method: str, people: int, frames: int, frame_list: list[int],
@@ -187,10 +214,13 @@ def measure(results: Results, methods: tuple[str, ...], frames: list[int], peopl
                     warm.add(m)
                 obs = observations(p, f)
                 t0 = time.perf_counter()
-                get_method(m).run(obs, scaled_options(m, fraction), RunContext(device=device, seed=0, threads=threads))
+                out = get_method(m).run(obs, scaled_options(m, fraction),
+                                        RunContext(device=device, seed=0, threads=threads))
                 seconds = time.perf_counter() - t0
-                results.add(m, p, f, seconds)
-                bar.console.print(f"{LABELS[m]}, {people_label(p)}, {f} frames: {seconds_text(seconds)} s")
+                stopped = stopped_phases(out)
+                results.add(m, p, f, seconds, stopped)
+                bar.console.print(f"{LABELS[m]}, {people_label(p)}, {f} frames: {seconds_text(seconds)} s"
+                                  + (f" (stopped early: {stopped})" if stopped else ""))
             bar.advance(task)
 
 
@@ -221,7 +251,8 @@ def seconds_text(seconds: float) -> str:
 
 def table_lines(results: Results, methods: tuple[str, ...], frames: list[int], people: list[int],
                 max_seconds: float | None) -> list[str]:
-    """The markdown table: seconds per length, each method and number of people a row, and the exponent."""
+    """The markdown table: seconds per length, each method and number of people a row, and the exponent
+    (fitted over the points that ran their whole schedule)."""
     lines = ["| method | people | " + " | ".join(f"{f} frames (s)" for f in frames) + " | exponent |",
              "|---|---|" + "---|" * (len(frames) + 1)]
     for p in people:
@@ -230,17 +261,22 @@ def table_lines(results: Results, methods: tuple[str, ...], frames: list[int], p
             for f in frames:
                 s = results.points.get((m, p, f))
                 why = skip_reason(results, m, p, f, frames, max_seconds)
-                cells.append(seconds_text(s) if s is not None else (f"skipped ({why})" if why else "—"))
+                if s is None:
+                    cells.append(f"skipped ({why})" if why else "—")
+                else:
+                    cells.append(seconds_text(s) + (" (stopped)" if (m, p, f) in results.stopped else ""))
             fs, secs = results.curve(m, p, frames)
             slope = fitted_exponent(fs, secs)
-            exponent = "—" if math.isnan(slope) else f"{slope:.2f}" + ("" if fs == frames else f" ({fs[0]}-{fs[-1]})")
+            exponent = "—" if math.isnan(slope) else f"{slope:.2f}" + ("" if fs == frames else
+                                                                        f" ({', '.join(map(str, fs))})")
             lines.append(f"| {LABELS[m]} | {p} | " + " | ".join(cells) + f" | {exponent} |")
     return lines
 
 
 def checks(results: Results, frames: list[int], people: list[int]) -> list[str]:
     """The issue's expected shape on the measured points: PACE's exponent at most 1.0 and SLAHMR-style's
-    above it (per number of people), and SLAHMR-style's time over PACE's at 1000 frames × 4 people."""
+    above it (per number of people), and SLAHMR-style's time over PACE's at 1000 frames × 4 people; points
+    that stopped a phase early are left out."""
     out = []
     for p in people:
         ep = fitted_exponent(*results.curve("pace", p, frames))
@@ -251,20 +287,21 @@ def checks(results: Results, frames: list[int], people: list[int]) -> list[str]:
                        f"{'yes' if ep <= 1.0 else 'NO'}")
         if not (math.isnan(ep) or math.isnan(es)):
             out.append(f"{people_label(p)}: SLAHMR-style's exponent {es:.2f} above PACE's {ep:.2f}: {'yes' if es > ep else 'NO'}")
-    pace, slahmr = results.points.get(("pace", 4, 1000)), results.points.get(("slahmr", 4, 1000))
+    pace, slahmr = results.complete("pace", 4, 1000), results.complete("slahmr", 4, 1000)
     if pace is not None and slahmr is not None:
         ratio = slahmr / pace
         out.append(f"1000 frames × 4 people: SLAHMR-style {ratio:.1f}× PACE's time (target ≥ 5×): "
                    f"{'yes' if ratio >= 5 else 'NO'}")
     else:
-        out.append("1000 frames × 4 people: SLAHMR-style against PACE not measured (a point missing)")
+        out.append("1000 frames × 4 people: SLAHMR-style against PACE not measured (a point missing or stopped)")
     return out
 
 
 def plot_runtime(curves: dict[tuple[str, int], tuple[list[int], list[float]]], out: Path, *,
-                 title: str = "") -> None:
+                 title: str = "", stopped: dict[tuple[str, int], tuple[list[int], list[float]]] | None = None) -> None:
     """Wall time against frames, log-log: one line per ``(method, people)`` with its fitted exponent, a
-    colour per method, one person dashed."""
+    colour per method, one person dashed; ``stopped``'s points (runs that ended a phase early) as crosses
+    off the lines."""
     from evaluation.plots import new_figure
     from hcm.io.atomic import atomic_open
 
@@ -280,6 +317,13 @@ def plot_runtime(curves: dict[tuple[str, int], tuple[list[int], list[float]]], o
         ax.loglog(frames, seconds, marker="o", color=colours[method], linestyle="--" if people == 1 else "-",
                   label=f"{LABELS[method]}, {people_label(people)}{tail}")
         ticks.update(frames)
+    crossed = False
+    for (method, people), (frames, seconds) in (stopped or {}).items():
+        if frames:
+            ax.loglog(frames, seconds, marker="x", markersize=9, color=colours[method], linestyle="none",
+                      label=None if crossed else "stopped a phase early (not fitted)")
+            crossed = True
+            ticks.update(frames)
     ax.set_xlabel("frames")
     ax.set_ylabel("wall time (s)")
     if ticks:
@@ -366,7 +410,8 @@ def main() -> None:
     print("\n" + "\n".join(checks(results, frames, people)))
     if args.plot:
         curves = {(m, p): results.curve(m, p, frames) for p in people for m in methods}
-        plot_runtime(curves, args.plot, title=about)
+        stopped = {(m, p): results.curve(m, p, frames, stopped=True) for p in people for m in methods}
+        plot_runtime(curves, args.plot, title=about, stopped=stopped)
         print(f"\nplot → {args.plot}")
 
 

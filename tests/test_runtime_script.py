@@ -75,7 +75,7 @@ def test_longer_lengths_are_skipped_after_a_point_over_max_seconds(rt):
     assert rt.skip_reason(r, "slahmr", 1, 1000, frames, 600) is None  # another number of people
     lines = rt.table_lines(r, ("slahmr", "pace"), frames, [4], 600)
     assert lines[2] == ("| SLAHMR-style | 4 | 100.0 | 700.0 | skipped (500 frames took 700 s > --max-seconds 600) "
-                        f"| {math.log(7) / math.log(2):.2f} (250-500) |")
+                        f"| {math.log(7) / math.log(2):.2f} (250, 500) |")
     assert lines[3] == "| PACE | 4 | 5.00 | — | — | — |"
 
 
@@ -93,10 +93,39 @@ def test_the_checks_compare_the_exponents_and_the_1000_frame_ratio(rt):
     assert rt.checks(r, frames, [4])[-1].endswith("3.0× PACE's time (target ≥ 5×): NO")
 
 
+def test_a_run_that_stopped_a_phase_early_is_kept_but_not_fitted_nor_checked(rt, tmp_path):
+    """A stopped run did not run its schedule: its time is shown, marked, and left out of the fit and the checks."""
+
+    class Output:  # the part of a MethodOutput the runtime reads
+        log = {"stages": [{"name": "root_fit", "stopped": None},
+                          {"name": "motion_chunks", "stopped": "non-finite energy at step 4"}]}
+
+    assert rt.stopped_phases(Output()) == "motion_chunks: non-finite energy at step 4"
+    assert rt.stopped_phases(object()) is None
+    frames = [250, 500, 1000]
+    path = tmp_path / "rt.json"
+    r = rt.Results(path, SETTINGS, {"pace": "a", "slahmr": "b"})
+    for f in frames:
+        r.add("pace", 4, f, 0.01 * f)
+    r.add("slahmr", 4, 250, 10.0)
+    r.add("slahmr", 4, 500, 40.0)
+    r.add("slahmr", 4, 1000, 60.0, rt.stopped_phases(Output()))
+    again = rt.Results(path, SETTINGS, {"pace": "a", "slahmr": "b"})
+    assert again.stopped == {("slahmr", 4, 1000): "motion_chunks: non-finite energy at step 4"}
+    assert again.curve("slahmr", 4, frames) == ([250, 500], [10.0, 40.0])
+    assert again.curve("slahmr", 4, frames, stopped=True) == ([1000], [60.0])
+    assert rt.table_lines(again, ("slahmr",), frames, [4], None)[2] == \
+        "| SLAHMR-style | 4 | 10.0 | 40.0 | 60.0 (stopped) | 2.00 (250, 500) |"
+    out = rt.checks(again, frames, [4])
+    assert "4 people: SLAHMR-style's exponent 2.00 above PACE's 1.00: yes" in out
+    assert out[-1] == "1000 frames × 4 people: SLAHMR-style against PACE not measured (a point missing or stopped)"
+
+
 def test_the_plot_is_a_log_log_picture(rt, tmp_path):
     out = tmp_path / "runtime.png"
     rt.plot_runtime({("pace", 4): ([250, 500, 1000], [10.0, 14.0, 20.0]),
-                     ("slahmr", 1): ([250, 500], [30.0, 110.0]), ("glamr", 4): ([], [])}, out, title="two threads")
+                     ("slahmr", 1): ([250, 500], [30.0, 110.0]), ("glamr", 4): ([], [])}, out, title="two threads",
+                    stopped={("slahmr", 1): ([1000], [90.0]), ("pace", 4): ([], [])})
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape[0] > 200 and img.shape[1] > 300 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
 

@@ -137,3 +137,28 @@ def test_the_smoothness_is_slahmrs_first_difference_of_the_world_joints(tiny_obs
     steps = torch.zeros(4, 24, 3, dtype=torch.float64)
     steps[:, 0, 0] = torch.tensor([0.0, 1.0, 3.0, 6.0])
     assert float(joint_velocity(steps, torch.tensor([True, False, True]))) == pytest.approx(0.5 * (1 + 9))
+
+
+def test_a_failed_svd_in_the_line_search_ends_the_phase_like_a_non_finite_energy(tiny_obs, monkeypatch):
+    """Non-finite trial variables make the body model's SVD raise inside L-BFGS's line search (measured on
+    the runtime fixture): the variables are put back and the phase ends, logged, instead of a traceback."""
+    from baselines.pace.optimize import state
+    from baselines.slahmr.method import SlahmrModel, build_model
+
+    opts = SlahmrOptions(lbfgs_max_iter=3)
+    model, full = build_model(_read(tiny_obs), opts)
+    energy = SlahmrModel.energy
+    calls = {"n": 0}
+
+    def failing(self, terms, **kw):  # the step's third evaluation meets a non-finite trial point
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise torch.linalg.LinAlgError("linalg.svd: the input matrix contained non-finite values")
+        return energy(self, terms, **kw)
+
+    monkeypatch.setattr(SlahmrModel, "energy", failing)
+    before = state(model)
+    log = lbfgs_phase(model, "root_fit", [None] * 3, opts, full=full, progress=None)
+    assert log["stopped"] == "non-finite variables in the line search at step 0" and log["total"] == []
+    for k, v in model.vars.state_dict().items():
+        assert torch.equal(v, before[k]), k

@@ -185,14 +185,20 @@ def lbfgs_phase(model: PaceModel, phase: str, steps: list[int | None], options: 
             total.backward()
             return total
 
-        opt.step(closure)
-        with torch.no_grad():
-            model.vars.beta.clamp_(0.0, 1.0)
-            total, vals, _ = model.energy(stage.terms)
-        if not torch.isfinite(total):  # SLAHMR backtracks to its checkpoint and stops the phase
+        try:
+            opt.step(closure)
+            with torch.no_grad():
+                model.vars.beta.clamp_(0.0, 1.0)
+                total, vals, _ = model.energy(stage.terms)
+            stopped = None if torch.isfinite(total) else f"non-finite energy at step {i}"
+        except torch.linalg.LinAlgError:
+            # A line-search trial point with non-finite variables fails the body model's SVD before
+            # its energy can be checked: the same event as a non-finite energy, met one call earlier.
+            stopped = f"non-finite variables in the line search at step {i}"
+        if stopped is not None:  # SLAHMR backtracks to its checkpoint and stops the phase
             with torch.no_grad():
                 model.vars.load_state_dict(before)
-            log["stopped"] = f"non-finite energy at step {i}"
+            log["stopped"] = stopped
             break
         log["total"].append(float(total))
         log["horizon"].append(int(horizon) if horizon is not None else p.n_frames)
