@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import tempfile
 import time
@@ -378,7 +377,7 @@ def runtime(args: argparse.Namespace) -> None:
     import torch
 
     from baselines.pace.method import run_pace
-    from runtime import fixture_observations
+    from runtime import fitted_exponent, fixture_observations
 
     opts = pace_options(args.steps, args.config, variants=False)
     print(f"PACE runtime, all four stages of {args.steps} steps, {args.people} people, one process, "
@@ -396,8 +395,7 @@ def runtime(args: argparse.Namespace) -> None:
             times.append(dt)
             steps = sum(s["steps"] for s in res.log["stages"])
             print(f"| {n} | {res.log['init']['n_windows']} | {dt:.1f} | {dt / max(steps, 1):.3f} |")
-    f = np.log(np.asarray(args.frames, float))
-    slope = float(np.polyfit(f, np.log(times), 1)[0]) if len(times) > 1 else math.nan
+    slope = fitted_exponent(args.frames, times)
     print(f"\nruntime({args.frames[-1]}) / runtime({args.frames[0]}) = {times[-1] / times[0]:.2f}; "
           f"fitted exponent {slope:.2f}")
 
